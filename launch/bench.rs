@@ -3,7 +3,9 @@
 //! - `multi-process`: the real thing, one process per agent;
 //! - `in-process`: the same `core` code in one loop;
 //! - `floor`: the same processes, frames and lockstep barrier, but no physics and no controller,
-//!   so `multi-process / floor` is the overhead of our own code over the IPC it stands on.
+//!   so `multi-process / floor` is the overhead of our own code over the IPC it stands on;
+//! - `record`: multi-process with `--record` (an MCAP file in a temporary directory), so
+//!   `record / multi-process` is what a recording costs the lockstep loop.
 //!
 //! The arena and the spots scale with the number of workers (constant density): for N workers
 //! the arena is 3·√(N/10) m square with 6·N/10 spots (the paper's 3 x 3 m and 6 spots at N = 10),
@@ -34,7 +36,7 @@ pub struct BenchArgs {
     pub ticks: u64,
     #[arg(long, default_value = "decentralized", value_parser = |s: &str| s.parse::<Method>())]
     pub method: Method,
-    /// Modes to measure, comma-separated.
+    /// Modes to measure, comma-separated (also: `record`, multi-process writing an MCAP file).
     #[arg(long, value_delimiter = ',', default_value = "multi-process,in-process,floor")]
     pub modes: Vec<String>,
     /// One JSON object per row instead of a table.
@@ -121,8 +123,8 @@ fn row(workers: u32, r: &RunResult, agents: usize, mode: &str) -> Row {
 
 pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     for m in &args.modes {
-        if !["multi-process", "in-process", "floor"].contains(&m.as_str()) {
-            return Err(Failure::Input(anyhow!("--modes: unknown mode `{m}` (multi-process, in-process, floor)")));
+        if !["multi-process", "in-process", "floor", "record"].contains(&m.as_str()) {
+            return Err(Failure::Input(anyhow!("--modes: unknown mode `{m}` (multi-process, in-process, floor, record)")));
         }
     }
     let dir = std::env::temp_dir().join(format!("chapar-bench-{}", std::process::id()));
@@ -139,9 +141,10 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         std::fs::write(&path, scaled_scenario(n.max(1), args.ticks)).map_err(|e| Failure::Runtime(e.into()))?;
         let sc = Scenario::load(&path)?;
         let agents = sc.agent_list(args.method).len();
+        let recording = dir.join(format!("bench-{n}.mcap"));
         for mode in &args.modes {
             let result = match mode.as_str() {
-                "in-process" => crate::run::run_in_process(Arc::new(sc.clone()), args.method),
+                "in-process" => crate::run::run_in_process(Arc::new(sc.clone()), args.method, None)?,
                 m => run_multi(&Launch {
                     scenario_path: &path,
                     scenario: &sc,
@@ -153,6 +156,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
                     kills: &[],
                     hostile: &[],
                     floor: m == "floor",
+                    record: (m == "record").then_some(recording.as_path()),
                 })?,
             };
             let r = row(n, &result, agents, mode);

@@ -1,5 +1,5 @@
-//! `chapar`: the launcher. Validates scenarios, runs them (in-process for now; multi-process
-//! once the runtime lands), and will run experiments and benchmarks.
+//! `chapar`: the launcher. Validates scenarios, runs them (one process per agent, or in
+//! process), runs experiments, benchmarks and soaks, records, renders and shows runs.
 //!
 //! Exit codes: 0 ok, 2 bad input (scenario, flags), 1 runtime failure. Errors are printed once,
 //! with their chain, never as a panic.
@@ -8,11 +8,13 @@ mod bench;
 mod experiment;
 mod mp;
 mod plots;
+mod render;
 mod report;
 mod run;
 mod soak;
 mod stats;
 mod sweep;
+mod viewer;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -44,6 +46,10 @@ enum Command {
     Soak(soak::SoakArgs),
     /// Run a sweep of runs (`paper`: the paper's two experiments) and write CSV, a summary and figures.
     Experiment(experiment::ExperimentArgs),
+    /// Draw a recording: one tick as PNG/SVG, or an animation (GIF, PNG frames).
+    Render(render::RenderArgs),
+    /// Replay a recording in the web viewer (127.0.0.1).
+    View(viewer::ViewArgs),
 }
 
 /// Why the launcher failed, which decides the exit code.
@@ -73,6 +79,8 @@ fn main() -> ExitCode {
         Command::Experiment(args) => experiment::run(&args),
         Command::Soak(args) => soak::run(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Render(args) => render::run(&args),
+        Command::View(args) => viewer::view(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

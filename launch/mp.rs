@@ -10,7 +10,6 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context, anyhow};
-use tokio::io::AsyncReadExt;
 use tokio::process::{Child, Command};
 
 use chapar_bus::RunEnv;
@@ -38,6 +37,21 @@ pub struct Launch<'a> {
     pub hostile: &'a [String],
     /// The IPC floor of `chapar bench`: world and agents without physics or controllers.
     pub floor: bool,
+    /// Record the run to this MCAP file (the world-server writes it).
+    pub record: Option<&'a Path>,
+}
+
+/// A live viewer attached to a run: the world's snapshots go to `hub`, the paces the page asks
+/// for come back from `pace_rx` (ticks per second; infinite: unpaced).
+#[derive(Debug)]
+pub struct Live {
+    pub hub: std::sync::Arc<crate::viewer::Hub>,
+    pub pace_rx: tokio::sync::mpsc::UnboundedReceiver<f64>,
+    pub pace: f64,
+}
+
+fn pace_arg(p: f64) -> String {
+    if p.is_finite() { p.to_string() } else { "max".into() }
 }
 
 /// A fresh run id: this process, a counter, and the clock (lowercase hex, ≤ 24 characters).
@@ -72,15 +86,20 @@ pub fn run_multi(launch: &Launch<'_>) -> Result<RunResult, Failure> {
         .enable_all()
         .build()
         .map_err(|e| Failure::Runtime(anyhow!("tokio runtime: {e}")))?;
+    rt.block_on(run_async(launch, None))
+}
+
+/// [`run_multi`] inside a tokio runtime the caller owns (the live viewer serves from it).
+pub async fn run_async(launch: &Launch<'_>, live: Option<Live>) -> Result<RunResult, Failure> {
     let run_id = launch.run_id.clone().unwrap_or_else(new_run_id);
     RunEnv::new(&run_id).map_err(|e| Failure::Input(e.into()))?;
     RunEnv::wipe(&run_id); // anything an earlier run with this id left behind
-    let result = rt.block_on(supervise(launch, &run_id));
+    let result = supervise(launch, &run_id, live).await;
     RunEnv::wipe(&run_id);
     result
 }
 
-async fn supervise(launch: &Launch<'_>, run_id: &str) -> Result<RunResult, Failure> {
+async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Result<RunResult, Failure> {
     let world_bin = sibling("world-server").map_err(Failure::Runtime)?;
     let robot_bin = sibling("robot-agent").map_err(Failure::Runtime)?;
     let station_bin = sibling("chapar-station").map_err(Failure::Runtime)?;
@@ -103,6 +122,12 @@ async fn supervise(launch: &Launch<'_>, run_id: &str) -> Result<RunResult, Failu
     }
     if launch.floor {
         world_cmd.arg("--floor");
+    }
+    if let Some(path) = launch.record {
+        world_cmd.arg("--record").arg(path);
+    }
+    if let Some(l) = &live {
+        world_cmd.args(["--live", "--pace", &pace_arg(l.pace)]);
     }
     world_cmd.stdin(Stdio::piped());
     let mut world = world_cmd.spawn().map_err(|e| Failure::Runtime(anyhow!("cannot start world-server: {e}")))?;
@@ -144,11 +169,35 @@ async fn supervise(launch: &Launch<'_>, run_id: &str) -> Result<RunResult, Failu
         }
         agents.push(child);
     }
-    drop(world_stdin);
+    let hub = live.as_ref().map(|l| std::sync::Arc::clone(&l.hub));
+    if let Some(mut l) = live {
+        // The page's play/pause and speed, passed on to the world as "pace" lines.
+        tokio::spawn(async move {
+            while let Some(p) = l.pace_rx.recv().await {
+                let Some(stdin) = world_stdin.as_mut() else { break };
+                let line = format!("pace {}\n", pace_arg(p));
+                if tokio::io::AsyncWriteExt::write_all(stdin, line.as_bytes()).await.is_err() {
+                    break;
+                }
+            }
+        });
+    } else {
+        drop(world_stdin);
+    }
+    // The world's stdout: live-viewer lines (with --live), then the result line.
     let reader = tokio::spawn(async move {
-        let mut s = String::new();
-        let _ = stdout.read_to_string(&mut s).await;
-        s
+        let mut result = String::new();
+        let mut line = String::new();
+        while matches!(tokio::io::AsyncBufReadExt::read_line(&mut stdout, &mut line).await, Ok(n) if n > 0) {
+            let text = line.trim_end();
+            match (&hub, text.strip_prefix(chapar_view::record::LIVE_TICK), text.strip_prefix(chapar_view::record::LIVE_SCENE)) {
+                (Some(h), Some(tick), _) => h.push_tick(tick),
+                (Some(h), None, Some(scene)) => h.set_scene(scene),
+                _ => result.push_str(text),
+            }
+            line.clear();
+        }
+        result
     });
     let status = tokio::select! {
         s = world.wait() => s.map_err(|e| Failure::Runtime(anyhow!("waiting for world-server: {e}")))?,

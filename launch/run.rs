@@ -1,6 +1,6 @@
 //! `chapar run`: one or more runs of a scenario, as JSON lines or a human summary.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -11,6 +11,8 @@ use chapar_core::Scenario;
 use chapar_core::metrics::{Perf, RunResult};
 use chapar_core::scenario::Method;
 use chapar_core::sim::Simulation;
+use chapar_core::view::Scene;
+use chapar_view::{Tap, TapOutputs};
 
 use crate::Failure;
 
@@ -50,6 +52,48 @@ pub struct RunArgs {
     /// Name the run's iceoryx2 resources (default: a fresh id). For tests and debugging.
     #[arg(long, hide = true)]
     pub run_id: Option<String>,
+    /// Record the run as MCAP (Foxglove, Lichtblick; `chapar render`, `chapar view`). With
+    /// --runs N each run gets its own file, the seed before the extension (run.s7.mcap).
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Watch the run in a browser: serves a page on 127.0.0.1 (the URL is printed). The page
+    /// stays up after the run, as a replay, until Ctrl-C.
+    #[arg(long)]
+    pub view: bool,
+    /// The viewer's port (0: any free one).
+    #[arg(long, default_value_t = 8765)]
+    pub port: u16,
+    /// With --view: ticks per second to start at (`max`: unpaced); default 8x real time. The
+    /// page's controls change it; pacing never changes the result.
+    #[arg(long, value_parser = parse_pace)]
+    pub pace: Option<f64>,
+}
+
+fn parse_pace(s: &str) -> Result<f64, String> {
+    match s.trim() {
+        "max" => Ok(f64::INFINITY),
+        t => match t.parse::<f64>() {
+            Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+            _ => Err(format!("`{t}` is not a pace (ticks per second > 0, or `max`)")),
+        },
+    }
+}
+
+/// The recording file of the run with `seed`: `path` itself for a single run.
+fn record_path(path: &Path, seed: u64, runs: u32) -> PathBuf {
+    if runs == 1 {
+        return path.to_path_buf();
+    }
+    let stem = path.file_stem().map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+    let ext = path.extension().map_or_else(|| "mcap".into(), |s| s.to_string_lossy().into_owned());
+    path.with_file_name(format!("{stem}.s{seed}.{ext}"))
+}
+
+/// Fail early (exit 2) when the recording cannot be written, before any process starts.
+fn check_writable(path: &Path) -> Result<(), Failure> {
+    std::fs::File::create(path)
+        .map(drop)
+        .map_err(|e| Failure::Input(anyhow!("--record {}: cannot write: {e}", path.display())))
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -73,6 +117,19 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
     if args.in_process && args.mode == Mode::Realtime {
         return Err(Failure::Input(anyhow!("--mode realtime needs the multi-process runtime (drop --in-process)")));
     }
+    if args.view {
+        if args.in_process {
+            return Err(Failure::Input(anyhow!("--view needs the multi-process runtime (drop --in-process)")));
+        }
+        if args.runs > 1 {
+            return Err(Failure::Input(anyhow!("--view shows one run: drop --runs")));
+        }
+        if args.mode == Mode::Realtime {
+            return Err(Failure::Input(anyhow!("--view paces the run itself: drop --mode realtime")));
+        }
+    } else if args.pace.is_some() {
+        return Err(Failure::Input(anyhow!("--pace paces a viewed run: add --view")));
+    }
     let method = args.method.unwrap_or(base.method.method);
     let first_seed = args.seed.unwrap_or(base.framework.seed);
     for k in 0..u64::from(args.runs) {
@@ -81,48 +138,84 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
         if let Some(t) = args.ticks {
             sc.framework.run_ticks = t;
         }
-        let report = if args.in_process {
-            run_in_process(Arc::new(sc), method)
-        } else {
-            crate::mp::run_multi(&crate::mp::Launch {
-                scenario_path: &args.scenario,
-                scenario: &sc,
-                method,
-                seed: sc.framework.seed,
-                ticks: args.ticks,
-                run_id: args.run_id.clone(),
-                realtime: args.mode == Mode::Realtime,
-                kills: &args.kill,
-                hostile: &args.hostile,
-                floor: false,
-            })?
-        };
-        if args.json {
-            let line = serde_json::to_string(&report).map_err(|e| Failure::Runtime(e.into()))?;
-            println!("{line}");
-        } else {
-            print_human(&report);
+        let record = args.record.as_deref().map(|p| record_path(p, sc.framework.seed, args.runs));
+        if let Some(p) = &record {
+            check_writable(p)?;
         }
+        let launch = crate::mp::Launch {
+            scenario_path: &args.scenario,
+            scenario: &sc,
+            method,
+            seed: sc.framework.seed,
+            ticks: args.ticks,
+            run_id: args.run_id.clone(),
+            realtime: args.mode == Mode::Realtime,
+            kills: &args.kill,
+            hostile: &args.hostile,
+            floor: false,
+            record: record.as_deref(),
+        };
+        if args.view {
+            let pace = args.pace.unwrap_or(8.0 / sc.framework.control_period_s);
+            return crate::viewer::run_viewed(&launch, args.port, pace, |r| print_result(args.json, r));
+        }
+        let report = if args.in_process {
+            run_in_process(Arc::new(sc), method, record.as_deref())?
+        } else {
+            crate::mp::run_multi(&launch)?
+        };
+        print_result(args.json, &report)?;
     }
     Ok(())
 }
 
-pub fn run_in_process(sc: Arc<Scenario>, method: Method) -> RunResult {
+fn print_result(json: bool, report: &RunResult) -> Result<(), Failure> {
+    if json {
+        let line = serde_json::to_string(report).map_err(|e| Failure::Runtime(e.into()))?;
+        println!("{line}");
+    } else {
+        print_human(report);
+    }
+    Ok(())
+}
+
+/// A whole run in this process; with `record`, written to that MCAP file as the world-server
+/// would write it.
+pub fn run_in_process(sc: Arc<Scenario>, method: Method, record: Option<&Path>) -> Result<RunResult, Failure> {
     let start = Instant::now();
     let mut sim = Simulation::new(Arc::clone(&sc), method);
     let startup_s = start.elapsed().as_secs_f64();
+    let rec_err = |e: chapar_view::record::RecordError| Failure::Runtime(anyhow!("recording: {e}"));
+    let mut tap = match record {
+        Some(p) => {
+            let outputs = TapOutputs { record: Some(p.to_path_buf()), live: false };
+            Some(Tap::start(&Scene::of(sim.world()), outputs).map_err(rec_err)?)
+        }
+        None => None,
+    };
     let loop_start = Instant::now();
     let mut tick_us = Vec::with_capacity(sc.framework.run_ticks as usize);
     while sim.world().tick() < sc.framework.run_ticks {
         let t = Instant::now();
-        sim.step();
+        match tap.as_mut() {
+            Some(tap) => {
+                let mut snap = tap.blank();
+                sim.step_with(|w, d| snap.capture(w, d));
+                tap.send(snap).map_err(rec_err)?;
+            }
+            None => sim.step(),
+        }
         tick_us.push(t.elapsed().as_secs_f64() * 1e6);
     }
     let wall_s = loop_start.elapsed().as_secs_f64();
     let mut result = sim.result();
     result.mode = "in-process".into();
     result.perf = Perf { startup_s, ..Perf::from_ticks(wall_s, result.ticks, &mut tick_us) };
-    result
+    if let Some(tap) = tap {
+        let json = serde_json::to_string(&result).ok();
+        tap.finish(json.as_deref()).map_err(rec_err)?;
+    }
+    Ok(result)
 }
 
 fn print_human(r: &RunResult) {

@@ -126,6 +126,7 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
             kills: &kills,
             hostile: &[],
             floor: false,
+            record: None,
         });
         let killed_outside = killer.map(|k| k.join().unwrap_or(false)).unwrap_or(false);
         match result {

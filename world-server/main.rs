@@ -18,7 +18,9 @@ use chapar_bus::{RunEnv, WorldLink};
 use chapar_core::Scenario;
 use chapar_core::metrics::{Perf, Recorder, RunResult};
 use chapar_core::scenario::Method;
+use chapar_core::view::Scene;
 use chapar_core::world::{Action, Delivery, World};
+use chapar_view::{Tap, TapOutputs};
 
 #[derive(Debug, Parser)]
 #[command(name = "world-server", about = "The chapar world: physics, ground truth and radio medium")]
@@ -46,9 +48,29 @@ struct Args {
     /// (the agents must be started with --floor too). For `chapar bench`.
     #[arg(long)]
     floor: bool,
+    /// Record the run to this MCAP file (written on a thread of its own).
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
+    /// Write the scene and a snapshot per tick on stdout for a live viewer (`S `/`V ` lines),
+    /// and take `pace TICKS_PER_S` lines on stdin (0 pauses, `max` unpaces).
+    #[arg(long)]
+    live: bool,
+    /// Ticks per second to pace the lockstep loop at (0: start paused); unpaced if absent.
+    #[arg(long, value_parser = parse_pace)]
+    pace: Option<f64>,
     /// How long to wait for every agent to connect.
     #[arg(long, default_value_t = 60.0)]
     startup_timeout_s: f64,
+}
+
+fn parse_pace(s: &str) -> Result<f64, String> {
+    match s.trim() {
+        "max" => Ok(f64::INFINITY),
+        t => match t.parse::<f64>() {
+            Ok(v) if v >= 0.0 => Ok(v),
+            _ => Err(format!("`{t}` is not a pace (ticks per second ≥ 0, or `max`)")),
+        },
+    }
 }
 
 fn main() -> ExitCode {
@@ -84,7 +106,15 @@ fn main() -> ExitCode {
         }
     };
     let timeout = Duration::from_secs_f64(args.startup_timeout_s.clamp(0.1, 3600.0));
-    let opts = Opts { timeout, realtime: args.realtime, floor: args.floor, process_start };
+    let opts = Opts {
+        timeout,
+        realtime: args.realtime,
+        floor: args.floor,
+        process_start,
+        record: args.record.clone(),
+        live: args.live,
+        pace: args.pace,
+    };
     let outcome = serve(Arc::new(sc), args.method, env, &opts);
     if chapar_bus::process::parent_gone() {
         // Orphaned: nobody else will clean up. Wait for the agents (they die with chapar).
@@ -119,6 +149,52 @@ struct Opts {
     realtime: bool,
     floor: bool,
     process_start: Instant,
+    record: Option<PathBuf>,
+    live: bool,
+    pace: Option<f64>,
+}
+
+/// Paces the lockstep loop for a viewer: sleeps to `pace` ticks per second, blocks while paused
+/// (waking for a new pace or every 200 ms to see whether chapar is still there). Pacing only
+/// inserts waits between ticks: the run's result is the same at any pace.
+struct Pacer {
+    pace: Option<f64>,
+    next: Instant,
+}
+
+impl Pacer {
+    fn wait(&mut self, control: &std::sync::mpsc::Receiver<f64>) -> Result<(), chapar_bus::BusError> {
+        use std::sync::mpsc::RecvTimeoutError;
+        for p in control.try_iter() {
+            self.set(p);
+        }
+        loop {
+            match self.pace {
+                None => return Ok(()),
+                Some(p) if p == 0.0 => match control.recv_timeout(Duration::from_millis(200)) {
+                    Ok(p) => self.set(p),
+                    Err(RecvTimeoutError::Timeout) if chapar_bus::process::parent_gone() => {
+                        return Err(chapar_bus::BusError::Ipc("chapar is gone".into()));
+                    }
+                    Err(RecvTimeoutError::Timeout) => {}
+                    Err(RecvTimeoutError::Disconnected) => self.set(f64::INFINITY),
+                },
+                Some(p) => {
+                    let now = Instant::now();
+                    // Never catch up on time lost while paused or slow.
+                    self.next = self.next.max(now - Duration::from_millis(100));
+                    std::thread::sleep(self.next.saturating_duration_since(now));
+                    self.next += Duration::from_secs_f64(1.0 / p);
+                    return Ok(());
+                }
+            }
+        }
+    }
+
+    fn set(&mut self, p: f64) {
+        self.pace = (p.is_finite()).then_some(p.max(0.0));
+        self.next = Instant::now();
+    }
 }
 
 /// Resident and proportional set size of a process, in MB (Linux `smaps_rollup`).
@@ -141,7 +217,7 @@ fn cpu_seconds() -> f64 {
     (t(11) + t(12)) / 100.0
 }
 
-fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> Result<RunResult, chapar_bus::BusError> {
+fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow::Result<RunResult> {
     let (timeout, realtime, floor) = (opts.timeout, opts.realtime, opts.floor);
     let mut world = World::new(Arc::clone(&sc), method);
     let mut recorder = Recorder::new(&world);
@@ -157,17 +233,32 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> Result<
         let _ = writeln!(out, "ready").and_then(|()| out.flush());
     }
     // The launcher writes "NODE PID" lines on our stdin as it starts the agents.
+    // A live viewer's launcher also writes "pace TICKS_PER_S" lines.
     let (tx, rx) = std::sync::mpsc::channel::<(String, i32)>();
+    let (pace_tx, pace_rx) = std::sync::mpsc::channel::<f64>();
     std::thread::spawn(move || {
         for line in std::io::stdin().lines().map_while(Result::ok) {
-            if let Some((node, pid)) = line.split_once(' ')
-                && let Ok(pid) = pid.trim().parse()
-                && tx.send((node.to_string(), pid)).is_err()
-            {
+            let Some((head, value)) = line.split_once(' ') else { continue };
+            let sent = if head == "pace" {
+                parse_pace(value).map_or(Ok(()), |p| pace_tx.send(p).map_err(|_| ()))
+            } else if let Ok(pid) = value.trim().parse() {
+                tx.send((head.to_string(), pid)).map_err(|_| ())
+            } else {
+                Ok(())
+            };
+            if sent.is_err() {
                 break;
             }
         }
     });
+    let mut tap = if opts.record.is_some() || opts.live {
+        let outputs = TapOutputs { record: opts.record.clone(), live: opts.live };
+        Some(Tap::start(&Scene::of(&world), outputs).map_err(|e| anyhow::anyhow!("recording: {e}"))?)
+    } else {
+        None
+    };
+    let mut pacer = Pacer { pace: None, next: Instant::now() };
+    pacer.set(opts.pace.unwrap_or(f64::INFINITY));
     let pids = std::cell::RefCell::new(Vec::new());
     let never_joined = link.wait_for_agents(timeout, &|| {
         let new: Vec<(String, i32)> = rx.try_iter().collect();
@@ -202,8 +293,9 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> Result<
     let period = Duration::from_secs_f64(sc.framework.control_period_s);
     for tick in 0..sc.framework.run_ticks {
         if chapar_bus::process::parent_gone() {
-            return Err(chapar_bus::BusError::Ipc("chapar is gone".into()));
+            return Err(anyhow::anyhow!("chapar is gone"));
         }
+        pacer.wait(&pace_rx)?;
         let tick_start = Instant::now();
         if tick == sc.framework.run_ticks / 2 {
             pids.borrow_mut().extend(rx.try_iter());
@@ -250,6 +342,11 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> Result<
             std::thread::sleep(u.saturating_duration_since(Instant::now()));
         }
         world.step(&actions, &mut delivery);
+        if let Some(tap) = tap.as_mut() {
+            let mut snap = tap.blank();
+            snap.capture(&world, &delivery);
+            tap.send(snap).map_err(|e| anyhow::anyhow!("recording: {e}"))?;
+        }
         // Planned failures: the world has failed the body this tick (as in process); now the
         // process dies for real, before it sees another frame.
         let doomed: Vec<usize> = world.planned_at(tick).collect();
@@ -295,5 +392,9 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> Result<
         world_cpu_pct: 100.0 * cpu_s / wall_s.max(1e-9),
         ..Perf::from_ticks(wall_s, sc.framework.run_ticks, &mut tick_us)
     };
+    if let Some(tap) = tap {
+        let json = serde_json::to_string(&result).ok();
+        tap.finish(json.as_deref()).map_err(|e| anyhow::anyhow!("recording: {e}"))?;
+    }
     Ok(result)
 }

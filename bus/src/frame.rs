@@ -13,7 +13,7 @@
 //! messages per message: role u8 | 0 u8 | id u16 | offset u32 | len u32
 //! bytes    the payloads
 //! ```
-//! Action: `tick u64 | left f64 | right f64 | status u8 | found u8 | invalid u16 | len u32 (u32::MAX: none) | 0 u32 | payload`.
+//! Action: `tick u64 | left f64 | right f64 | status u8 | found u8 | invalid u16 | len u32 (u32::MAX: none) | color u32 (0 none, 1 + code) | 0 u32 | payload`.
 
 use chapar_core::scenario::{AgentRef, Color, Role};
 use chapar_core::world::{Action, Delivery, InboxSource, MsgRef, Sensors, Status};
@@ -306,7 +306,7 @@ pub fn write_action(buf: &mut [u8], tick: u64, a: &Action) {
         }
         None => put_u32(buf, 28, NO_MESSAGE),
     }
-    put_u32(buf, 32, 0);
+    put_u32(buf, 32, a.color.map_or(0, |c| u32::from(c.code()) + 1));
     put_u32(buf, 36, 0);
 }
 
@@ -318,13 +318,17 @@ pub fn read_action(buf: &[u8]) -> Result<(u64, Action), WireError> {
     let found_spot = get::<1>(buf, 25)?[0] != 0;
     let invalid_rx = get_u16(buf, 26)?;
     let len = get_u32(buf, 28)?;
+    let color = match get_u32(buf, 32)? {
+        0 => None,
+        c => Some(Color::from_code(u8::try_from(c - 1).map_err(|_| WireError::Field("color"))?).ok_or(WireError::Field("color"))?),
+    };
     let message = if len == NO_MESSAGE {
         None
     } else {
         let end = ACTION_HEADER.checked_add(len as usize).ok_or(WireError::Bounds("payload"))?;
         Some(buf.get(ACTION_HEADER..end).ok_or(WireError::Bounds("payload"))?.to_vec())
     };
-    Ok((tick, Action { wheels_rad_s, status, message, found_spot, invalid_rx }))
+    Ok((tick, Action { wheels_rad_s, status, message, found_spot, invalid_rx, color }))
 }
 
 #[cfg(test)]
@@ -390,6 +394,7 @@ mod tests {
             message: Some(vec![9, 8, 7]),
             found_spot: true,
             invalid_rx: 2,
+            color: Some(Color::Green),
         };
         let mut buf = vec![0u8; action_len(&a)];
         write_action(&mut buf, 42, &a);
@@ -408,6 +413,10 @@ mod tests {
         assert!(read_action(&buf).is_err(), "payload longer than the buffer");
         buf[24] = 200;
         assert!(read_action(&buf).is_err(), "unknown status");
+        let mut buf = vec![0u8; ACTION_HEADER];
+        put_u32(&mut buf, 28, NO_MESSAGE);
+        put_u32(&mut buf, 32, 3);
+        assert!(read_action(&buf).is_err(), "unknown color");
     }
 
     proptest::proptest! {

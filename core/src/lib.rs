@@ -13,6 +13,7 @@
 //! - [`metrics`]: the paper's measures and ours, from world events; the result JSON.
 //! - [`sim`]: the in-process runner (reference for determinism, baseline for benchmarks).
 //! - [`rng`]: the seeded per-entity random streams.
+//! - [`view`]: what recordings and viewers show: the scene and a snapshot per tick.
 
 pub mod controller;
 pub mod geometry;
@@ -22,6 +23,7 @@ pub mod rng;
 pub mod scenario;
 pub mod sim;
 pub mod table;
+pub mod view;
 pub mod world;
 
 pub use scenario::{Method, Scenario, ScenarioError};

@@ -47,6 +47,12 @@ impl Simulation {
 
     /// One tick: sense, let every live controller step on its sensors and inbox, step the world.
     pub fn step(&mut self) {
+        self.step_with(|_, _| {});
+    }
+
+    /// [`Self::step`], showing `observe` the world and the radio traffic right after the world's
+    /// step, before its events are drained into the metrics (recordings use this).
+    pub fn step_with(&mut self, observe: impl FnOnce(&World, &Delivery)) {
         self.world.sense_all(&mut self.sensors);
         let bodies = self.world.bodies();
         for (i, agent) in self.agents.iter_mut().enumerate() {
@@ -58,6 +64,7 @@ impl Simulation {
         }
         let mut delivery = std::mem::take(&mut self.delivery);
         self.world.step(&self.actions, &mut delivery);
+        observe(&self.world, &delivery);
         self.delivery = delivery;
         self.recorder.absorb(&mut self.world);
     }

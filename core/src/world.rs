@@ -77,6 +77,9 @@ pub struct Action {
     pub found_spot: bool,
     /// Received payloads this agent could not decode (counted as `radio.dropped_invalid`).
     pub invalid_rx: u16,
+    /// The color a worker forages for (PAPER W1, D1), announced for recordings and viewers
+    /// only: no metric reads it.
+    pub color: Option<Color>,
 }
 
 /// What one agent senses at the start of a tick.
@@ -234,6 +237,8 @@ pub struct Body {
     pub energy_ticks: f64,
     pub wheels_rad_s: [f64; 2],
     pub status: Status,
+    /// The color the agent last announced it forages for (recordings only).
+    pub color: Option<Color>,
     pub distance_m: f64,
     pub turned_rad: f64,
 }
@@ -340,6 +345,7 @@ impl World {
                 energy_ticks: a.battery_ticks,
                 wheels_rad_s: [0.0; 2],
                 status: if solid { Status::Foraging } else { Status::Relaying },
+                color: (a.agent.role == Role::Worker).then(|| sc.initial_color(a.agent.id)),
                 distance_m: 0.0,
                 turned_rad: 0.0,
             });
@@ -417,6 +423,11 @@ impl World {
         self.pose_hash
     }
     /// Events recorded since the last call.
+    /// The events of the current tick not yet drained (for recordings).
+    pub fn pending_events(&self) -> &[Event] {
+        &self.events
+    }
+
     pub fn drain_events(&mut self) -> std::vec::Drain<'_, Event> {
         self.events.drain(..)
     }
@@ -560,6 +571,9 @@ impl World {
                 if b.energy_ticks > 0.0 { [clamp(a.wheels_rad_s[0]), clamp(a.wheels_rad_s[1])] } else { [0.0; 2] };
             self.medium.counters.dropped_invalid += u64::from(a.invalid_rx);
             let spot = self.scenario.spots.iter().find(|s| s.rect.contains(b.pos)).map(|s| s.id);
+            if a.color.is_some() {
+                b.color = a.color;
+            }
             if a.status != b.status {
                 b.status = a.status;
                 self.events.push(Event::Status { tick, agent: i as u32, status: a.status, spot });

@@ -184,6 +184,7 @@ impl Worker {
         self.prev_ground = s.ground;
         action.wheels_rad_s = self.act(s, entered, &mut action.found_spot);
         action.status = self.status();
+        action.color = Some(self.color);
         // PAPER M4: flood the table periodically, staggered by id.
         if !self.table.is_empty() && super::flood_due(s.tick, self.p.id, self.p.flood_period_ticks) {
             action.message = Some(self.table.encode());

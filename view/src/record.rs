@@ -1,0 +1,314 @@
+//! Recordings: a run as an MCAP file with JSON channels (JSON Schema), so that Foxglove,
+//! Lichtblick and the `mcap` CLI open it as they are.
+//!
+//! | topic           | schema         | when                        | what                         |
+//! |-----------------|----------------|-----------------------------|------------------------------|
+//! | `/chapar/scene` | `chapar.Scene` | once, log time 0            | arena, obstacles, spots, agents and their radio ranges |
+//! | `/chapar/tick`  | `chapar.Tick`  | every tick, at its end time | poses, status, color, energy, alive; spot occupancy; radio links |
+//! | `/chapar/fault` | `chapar.Fault` | the tick an agent fails     | agent index, role, id, planned |
+//! | `/chapar/result`| `chapar.Result`| once, after the last tick   | the run's result JSON        |
+//!
+//! Log times are simulated time (tick end × control period), so the timeline in a viewer reads
+//! in simulated seconds.
+//!
+//! The [`Tap`] does the encoding and the file writing on its own thread, so that a recording
+//! costs the world's lockstep loop one snapshot copy per tick.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+
+use serde::{Deserialize, Serialize};
+
+use chapar_core::scenario::Role;
+use chapar_core::view::{Scene, Snapshot};
+
+pub const TOPIC_SCENE: &str = "/chapar/scene";
+pub const TOPIC_TICK: &str = "/chapar/tick";
+pub const TOPIC_FAULT: &str = "/chapar/fault";
+pub const TOPIC_RESULT: &str = "/chapar/result";
+
+/// Prefixes of the lines a world-server writes for a live viewer (`--live`).
+pub const LIVE_SCENE: &str = "S ";
+pub const LIVE_TICK: &str = "V ";
+
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{file}: {reason}")]
+    File { file: String, reason: String },
+    #[error("{file}: not a chapar recording: {reason}")]
+    Format { file: String, reason: String },
+    #[error("the recording thread stopped: {0}")]
+    Thread(String),
+}
+
+fn file_error(path: &Path, e: impl std::fmt::Display) -> RecordError {
+    RecordError::File { file: path.display().to_string(), reason: e.to_string() }
+}
+
+const RECT: &str = r#"{"type":"object","properties":{"min":{"type":"array","items":{"type":"number"}},"max":{"type":"array","items":{"type":"number"}}}}"#;
+
+fn scene_schema() -> String {
+    format!(
+        r#"{{"title":"chapar.Scene","type":"object","properties":{{
+"name":{{"type":"string"}},"method":{{"type":"string"}},"seed":{{"type":"integer"}},
+"run_ticks":{{"type":"integer"}},"control_period_s":{{"type":"number"}},"arena":{RECT},
+"robot_radius_m":{{"type":"number"}},"obstacles":{{"type":"array","items":{RECT}}},
+"spots":{{"type":"array","items":{{"type":"object","properties":{{"id":{{"type":"integer"}},"rect":{RECT},"color":{{"type":"string"}},"capacity":{{"type":"integer"}}}}}}}},
+"chargers":{{"type":"array","items":{{"type":"object","properties":{{"center":{{"type":"array","items":{{"type":"number"}}}},"radius_m":{{"type":"number"}}}}}}}},
+"agents":{{"type":"array","items":{{"type":"object","properties":{{"role":{{"type":"string"}},"id":{{"type":"integer"}},"radio_range_m":{{"type":"number"}}}}}}}}}}}}"#
+    )
+}
+
+const TICK_SCHEMA: &str = r#"{"title":"chapar.Tick","type":"object","properties":{
+"tick":{"type":"integer"},
+"agents":{"type":"array","items":{"type":"object","properties":{"role":{"type":"string"},"id":{"type":"integer"},
+"x":{"type":"number"},"y":{"type":"number"},"heading":{"type":"number"},"status":{"type":"string"},
+"color":{"type":["string","null"]},"energy_ticks":{"type":["number","null"]},"alive":{"type":"boolean"}}}},
+"occupancy":{"type":"array","items":{"type":"integer"}},
+"links":{"type":"array","items":{"type":"array","items":{"type":"integer"}}},
+"faults":{"type":"array","items":{"type":"object","properties":{"agent":{"type":"integer"},"planned":{"type":"boolean"}}}}}}"#;
+
+const FAULT_SCHEMA: &str = r#"{"title":"chapar.Fault","type":"object","properties":{"tick":{"type":"integer"},
+"agent":{"type":"integer"},"role":{"type":"string"},"id":{"type":"integer"},"planned":{"type":"boolean"}}}"#;
+
+const RESULT_SCHEMA: &str = r#"{"title":"chapar.Result","type":"object"}"#;
+
+/// One fault message (`/chapar/fault`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FaultRecord {
+    pub tick: u64,
+    pub agent: u32,
+    pub role: Role,
+    pub id: u16,
+    pub planned: bool,
+}
+
+/// Writes a recording, synchronously.
+pub struct McapWriter {
+    path: PathBuf,
+    out: mcap::Writer<BufWriter<File>>,
+    tick: u16,
+    fault: u16,
+    result: u16,
+    period_ns: f64,
+    buf: Vec<u8>,
+    scene: Scene,
+}
+
+impl std::fmt::Debug for McapWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("McapWriter").field("path", &self.path).finish_non_exhaustive()
+    }
+}
+
+impl McapWriter {
+    pub fn create(path: &Path, scene: &Scene) -> Result<Self, RecordError> {
+        let file = File::create(path).map_err(|e| file_error(path, e))?;
+        let err = |e: mcap::McapError| file_error(path, e);
+        let mut out = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("")
+            .library(concat!("chapar ", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(err)?;
+        let meta = BTreeMap::new();
+        let mut channel = |name: &str, schema: &str, topic: &str| -> Result<u16, RecordError> {
+            let id = out.add_schema(name, "jsonschema", schema.as_bytes()).map_err(err)?;
+            out.add_channel(id, topic, "json", &meta).map_err(err)
+        };
+        let scene_ch = channel("chapar.Scene", &scene_schema(), TOPIC_SCENE)?;
+        let tick = channel("chapar.Tick", TICK_SCHEMA, TOPIC_TICK)?;
+        let fault = channel("chapar.Fault", FAULT_SCHEMA, TOPIC_FAULT)?;
+        let result = channel("chapar.Result", RESULT_SCHEMA, TOPIC_RESULT)?;
+        let mut w = McapWriter {
+            path: path.to_path_buf(),
+            out,
+            tick,
+            fault,
+            result,
+            period_ns: scene.control_period_s * 1e9,
+            buf: Vec::with_capacity(4096),
+            scene: scene.clone(),
+        };
+        let json = serde_json::to_vec(scene).map_err(|e| file_error(path, e))?;
+        w.write(scene_ch, 0, 0, &json)?;
+        Ok(w)
+    }
+
+    fn write(&mut self, channel_id: u16, sequence: u32, log_time: u64, data: &[u8]) -> Result<(), RecordError> {
+        let header = mcap::records::MessageHeader { channel_id, sequence, log_time, publish_time: log_time };
+        self.out.write_to_known_channel(&header, data).map_err(|e| file_error(&self.path, e))
+    }
+
+    fn time_of(&self, tick: u64) -> u64 {
+        ((tick + 1) as f64 * self.period_ns).round() as u64
+    }
+
+    pub fn tick(&mut self, snap: &Snapshot) -> Result<(), RecordError> {
+        let t = self.time_of(snap.tick);
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, snap).map_err(|e| file_error(&self.path, e))?;
+        let buf = std::mem::take(&mut self.buf);
+        let done = self.write(self.tick, snap.tick as u32, t, &buf);
+        self.buf = buf;
+        done?;
+        for f in &snap.faults {
+            let Some(a) = self.scene.agents.get(f.agent as usize) else { continue };
+            let rec = FaultRecord { tick: snap.tick, agent: f.agent, role: a.role, id: a.id, planned: f.planned };
+            let json = serde_json::to_vec(&rec).map_err(|e| file_error(&self.path, e))?;
+            self.write(self.fault, snap.tick as u32, t, &json)?;
+        }
+        Ok(())
+    }
+
+    pub fn finish(mut self, result: Option<&str>, last_tick: u64) -> Result<(), RecordError> {
+        if let Some(r) = result {
+            let t = self.time_of(last_tick);
+            self.write(self.result, 0, t, r.as_bytes())?;
+        }
+        self.out.finish().map_err(|e| file_error(&self.path, e))?;
+        Ok(())
+    }
+}
+
+/// Where a [`Tap`] sends what it sees.
+#[derive(Debug, Default)]
+pub struct TapOutputs {
+    /// An MCAP file.
+    pub record: Option<PathBuf>,
+    /// Live lines (`S <scene>` once, then `V <tick>`) for the launcher's web viewer.
+    pub live: bool,
+}
+
+type Sink = (Option<McapWriter>, u64);
+
+/// The recording thread: snapshots go in by a bounded channel (a slow disk slows the run down
+/// rather than losing ticks) and come back empty to be filled again, so that the steady state
+/// allocates nothing on the world's side.
+#[derive(Debug)]
+pub struct Tap {
+    tx: Option<mpsc::SyncSender<Snapshot>>,
+    back: mpsc::Receiver<Snapshot>,
+    thread: Option<JoinHandle<Result<Sink, RecordError>>>,
+    result: Option<mpsc::SyncSender<String>>,
+}
+
+impl Tap {
+    pub fn start(scene: &Scene, outputs: TapOutputs) -> Result<Tap, RecordError> {
+        let mut writer = match &outputs.record {
+            Some(p) => Some(McapWriter::create(p, scene)?),
+            None => None,
+        };
+        let live = outputs.live;
+        let scene_line = if live { serde_json::to_string(scene).map_err(|e| RecordError::Thread(e.to_string()))? } else { String::new() };
+        let (tx, rx) = mpsc::sync_channel::<Snapshot>(64);
+        let (back_tx, back) = mpsc::channel::<Snapshot>();
+        let thread = std::thread::Builder::new()
+            .name("recorder".into())
+            .spawn(move || -> Result<Sink, RecordError> {
+                let stdout = std::io::stdout();
+                let mut line = Vec::with_capacity(4096);
+                if live {
+                    let mut out = stdout.lock();
+                    let _ = writeln!(out, "{LIVE_SCENE}{scene_line}").and_then(|()| out.flush());
+                }
+                let mut last = 0;
+                for snap in rx {
+                    if let Some(w) = writer.as_mut() {
+                        w.tick(&snap)?;
+                    }
+                    if live {
+                        line.clear();
+                        line.extend_from_slice(LIVE_TICK.as_bytes());
+                        serde_json::to_writer(&mut line, &snap).map_err(|e| RecordError::Thread(e.to_string()))?;
+                        line.push(b'\n');
+                        let mut out = stdout.lock();
+                        // The launcher may be gone; the run notices that on its own.
+                        let _ = out.write_all(&line).and_then(|()| out.flush());
+                    }
+                    last = snap.tick;
+                    let _ = back_tx.send(snap);
+                }
+                Ok((writer, last))
+            })
+            .map_err(|e| RecordError::Thread(e.to_string()))?;
+        Ok(Tap { tx: Some(tx), back, thread: Some(thread), result: None })
+    }
+
+    /// An empty snapshot to fill: one that came back from the thread, or a new one.
+    pub fn blank(&mut self) -> Snapshot {
+        self.back.try_recv().unwrap_or_default()
+    }
+
+    pub fn send(&mut self, snap: Snapshot) -> Result<(), RecordError> {
+        let tx = self.tx.as_ref().ok_or_else(|| RecordError::Thread("already finished".into()))?;
+        if tx.send(snap).is_err() {
+            // The thread ended early: it has an error to tell.
+            return Err(self.join().err().unwrap_or_else(|| RecordError::Thread("stopped".into())));
+        }
+        Ok(())
+    }
+
+    fn join(&mut self) -> Result<Sink, RecordError> {
+        self.tx = None;
+        self.result = None;
+        match self.thread.take() {
+            Some(t) => t.join().map_err(|_| RecordError::Thread("panicked".into()))?,
+            None => Err(RecordError::Thread("already finished".into())),
+        }
+    }
+
+    /// Wait for every snapshot to be written; close the file with the run's result.
+    pub fn finish(mut self, result: Option<&str>) -> Result<(), RecordError> {
+        let (writer, last) = self.join()?;
+        match writer {
+            Some(w) => w.finish(result, last),
+            None => Ok(()),
+        }
+    }
+}
+
+/// A recording read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    pub scene: Scene,
+    pub ticks: Vec<Snapshot>,
+    pub faults: Vec<FaultRecord>,
+    /// The run's result JSON, if the run finished.
+    pub result: Option<serde_json::Value>,
+}
+
+impl Recording {
+    pub fn read(path: &Path) -> Result<Recording, RecordError> {
+        let bytes = std::fs::read(path).map_err(|e| file_error(path, e))?;
+        let format = |reason: String| RecordError::Format { file: path.display().to_string(), reason };
+        let stream = mcap::MessageStream::new(&bytes).map_err(|e| format(format!("not MCAP ({e})")))?;
+        let (mut scene, mut ticks, mut faults, mut result) = (None, Vec::new(), Vec::new(), None);
+        for msg in stream {
+            let msg = msg.map_err(|e| format(format!("damaged MCAP ({e})")))?;
+            let bad = |topic: &str, e: serde_json::Error| format(format!("{topic}: {e}"));
+            match msg.channel.topic.as_str() {
+                TOPIC_SCENE => scene = Some(serde_json::from_slice::<Scene>(&msg.data).map_err(|e| bad(TOPIC_SCENE, e))?),
+                TOPIC_TICK => ticks.push(serde_json::from_slice::<Snapshot>(&msg.data).map_err(|e| bad(TOPIC_TICK, e))?),
+                TOPIC_FAULT => faults.push(serde_json::from_slice(&msg.data).map_err(|e| bad(TOPIC_FAULT, e))?),
+                TOPIC_RESULT => result = Some(serde_json::from_slice(&msg.data).map_err(|e| bad(TOPIC_RESULT, e))?),
+                _ => {}
+            }
+        }
+        let scene = scene.ok_or_else(|| format(format!("no {TOPIC_SCENE} message")))?;
+        ticks.sort_by_key(|t| t.tick);
+        if let Some(t) = ticks.iter().find(|t| t.agents.len() != scene.agents.len()) {
+            return Err(format(format!("tick {} has {} agents, the scene {}", t.tick, t.agents.len(), scene.agents.len())));
+        }
+        Ok(Recording { scene, ticks, faults, result })
+    }
+
+    /// The snapshot of `tick`, if recorded.
+    pub fn at(&self, tick: u64) -> Option<&Snapshot> {
+        self.ticks.binary_search_by_key(&tick, |t| t.tick).ok().map(|i| &self.ticks[i])
+    }
+}
