@@ -312,3 +312,61 @@ impl Recording {
         self.ticks.binary_search_by_key(&tick, |t| t.tick).ok().map(|i| &self.ticks[i])
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use chapar_core::Scenario;
+    use chapar_core::scenario::Method;
+    use chapar_core::sim::Simulation;
+
+    use super::*;
+
+    #[test]
+    fn a_recording_reads_back_as_it_was_written() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper/exp2-3g3b.toml");
+        let sc = Arc::new(Scenario::load(Path::new(path)).expect("paper scenario").with_overrides(Some(4), Some(300)));
+        let mut sim = Simulation::new(sc, Method::Decentralized);
+        let dir = tempfile::tempdir().expect("temp dir");
+        let file = dir.path().join("r.mcap");
+        let scene = Scene::of(sim.world());
+        let mut tap = Tap::start(&scene, TapOutputs { record: Some(file.clone()), live: false }).expect("tap");
+        let mut written = Vec::new();
+        for t in 0..300 {
+            if t == 120 {
+                sim.world_mut().fail(4, false);
+            }
+            let mut snap = tap.blank();
+            sim.step_with(|w, d| snap.capture(w, d));
+            written.push(snap.clone());
+            tap.send(snap).expect("sent");
+        }
+        tap.finish(Some(r#"{"ok":true}"#)).expect("finished");
+        let rec = Recording::read(&file).expect("reads");
+        assert_eq!(rec.scene, scene);
+        assert_eq!(rec.ticks, written, "every tick, every field, bit for bit");
+        assert_eq!(rec.faults, vec![FaultRecord { tick: 120, agent: 4, role: Role::Worker, id: 5, planned: false }]);
+        assert_eq!(rec.result, Some(serde_json::json!({"ok": true})));
+        assert_eq!(rec.at(299).map(|s| s.tick), Some(299));
+        assert!(rec.at(300).is_none());
+    }
+
+    #[test]
+    fn what_is_not_a_recording_is_refused_with_the_file_named() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let missing = dir.path().join("none.mcap");
+        let e = Recording::read(&missing).expect_err("missing");
+        assert!(matches!(e, RecordError::File { .. }) && e.to_string().contains("none.mcap"), "{e}");
+        let junk = dir.path().join("junk.mcap");
+        std::fs::write(&junk, b"this is not mcap at all").expect("write");
+        let e = Recording::read(&junk).expect_err("junk");
+        assert!(matches!(e, RecordError::Format { .. }) && e.to_string().contains("junk.mcap"), "{e}");
+        // A valid MCAP file without a scene.
+        let empty = dir.path().join("empty.mcap");
+        let w = mcap::Writer::new(BufWriter::new(File::create(&empty).expect("create"))).expect("writer");
+        drop(w);
+        let e = Recording::read(&empty).expect_err("no scene");
+        assert!(e.to_string().contains("no /chapar/scene"), "{e}");
+    }
+}

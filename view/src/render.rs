@@ -296,3 +296,110 @@ pub fn status_name(s: Status) -> &'static str {
         Status::Surveying => "surveying",
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use chapar_core::geometry::Vec2;
+    use chapar_core::scenario::Method;
+    use chapar_core::view::{SceneAgent, SceneSpot};
+
+    use super::*;
+
+    fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Rect {
+        Rect { min: Vec2::new(x0, y0), max: Vec2::new(x1, y1) }
+    }
+
+    fn agent(role: Role, id: u16, x: f64, y: f64, status: Status, alive: bool) -> AgentState {
+        AgentState { role, id, x, y, heading: std::f64::consts::FRAC_PI_2, status, color: None, energy_ticks: None, alive }
+    }
+
+    #[test]
+    fn pixels_show_spots_and_robots_where_they_are() {
+        let scene = Scene {
+            name: "t".into(),
+            method: Method::Static,
+            seed: 1,
+            run_ticks: 10,
+            control_period_s: 0.1,
+            arena: rect(0.0, 0.0, 2.0, 1.0),
+            robot_radius_m: 0.05,
+            obstacles: vec![rect(0.9, 0.0, 1.1, 0.2)],
+            spots: vec![
+                SceneSpot { id: 0, rect: rect(0.1, 0.6, 0.4, 0.9), color: SpotColor::Green, capacity: 2 },
+                SceneSpot { id: 1, rect: rect(0.1, 0.1, 0.4, 0.4), color: SpotColor::Black, capacity: 2 },
+            ],
+            chargers: vec![],
+            agents: vec![
+                SceneAgent { role: Role::Worker, id: 1, radio_range_m: 0.5 },
+                SceneAgent { role: Role::Worker, id: 2, radio_range_m: 0.5 },
+                SceneAgent { role: Role::Courier, id: 1, radio_range_m: 0.5 },
+            ],
+        };
+        let snap = Snapshot {
+            tick: 3,
+            agents: vec![
+                agent(Role::Worker, 1, 1.5, 0.5, Status::Foraging, true),
+                agent(Role::Worker, 2, 1.7, 0.8, Status::Working, false),
+                agent(Role::Courier, 1, 0.7, 0.5, Status::Relaying, true),
+            ],
+            occupancy: vec![2, 0],
+            links: vec![],
+            faults: vec![],
+        };
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("f.png");
+        let layout = frame(&path, &scene, &snap, 400).expect("renders");
+        let img = image::open(&path).expect("a PNG").to_rgb8();
+        assert_eq!((img.width(), img.height()), (layout.width, layout.height));
+        assert_eq!(layout.width, 400);
+        let at = |x: f64, y: f64, dy: i32| {
+            let (u, v) = layout.px(x, y);
+            let p = img.get_pixel(u as u32, (v + dy) as u32);
+            RGBColor(p[0], p[1], p[2])
+        };
+        // The heading points up (+y), so the pixel just below a robot's centre is its body.
+        assert_eq!(at(1.5, 0.5, 4), palette::status(Status::Foraging), "a foraging worker");
+        assert_eq!(at(0.7, 0.5, 4), palette::COURIER, "a courier");
+        assert_eq!(at(1.7, 0.8, 0), palette::TEXT, "a failed robot is crossed out");
+        assert_eq!(at(1.7 + 0.03, 0.8, 0), palette::FAILED, "and grey");
+        assert_eq!(at(0.25, 0.75, 0), palette::spot(SpotColor::Green), "a full spot is filled");
+        assert_eq!(at(0.25, 0.25, 0), palette::spot_empty(SpotColor::Black), "an empty spot is not");
+        assert_eq!(at(1.0, 0.1, 0), palette::OBSTACLE);
+        assert_eq!(at(1.3, 0.3, 0), palette::FLOOR);
+        // SVG from the same drawing.
+        let svg = dir.path().join("f.svg");
+        frame(&svg, &scene, &snap, 400).expect("renders SVG");
+        let text = std::fs::read_to_string(&svg).expect("SVG text");
+        assert!(text.starts_with("<svg") && text.contains("#1E88E5"), "the foraging color is in the SVG");
+    }
+
+    #[test]
+    fn a_half_full_spot_is_filled_from_the_bottom() {
+        let layout = Layout::new(rect(0.0, 0.0, 1.0, 1.0), 200);
+        let scene = Scene {
+            name: "t".into(),
+            method: Method::Static,
+            seed: 1,
+            run_ticks: 1,
+            control_period_s: 0.1,
+            arena: rect(0.0, 0.0, 1.0, 1.0),
+            robot_radius_m: 0.05,
+            obstacles: vec![],
+            spots: vec![SceneSpot { id: 0, rect: rect(0.2, 0.2, 0.8, 0.8), color: SpotColor::Green, capacity: 2 }],
+            chargers: vec![],
+            agents: vec![],
+        };
+        let snap = Snapshot { occupancy: vec![1], ..Snapshot::default() };
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("h.png");
+        frame(&path, &scene, &snap, 200).expect("renders");
+        let img = image::open(&path).expect("a PNG").to_rgb8();
+        let at = |x: f64, y: f64| {
+            let (u, v) = layout.px(x, y);
+            let p = img.get_pixel(u as u32, v as u32);
+            RGBColor(p[0], p[1], p[2])
+        };
+        assert_eq!(at(0.5, 0.3), palette::spot(SpotColor::Green));
+        assert_eq!(at(0.5, 0.7), palette::spot_empty(SpotColor::Green));
+    }
+}
