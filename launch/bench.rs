@@ -124,7 +124,9 @@ fn row(workers: u32, r: &RunResult, agents: usize, mode: &str) -> Row {
 pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     for m in &args.modes {
         if !["multi-process", "in-process", "floor", "record"].contains(&m.as_str()) {
-            return Err(Failure::Input(anyhow!("--modes: unknown mode `{m}` (multi-process, in-process, floor, record)")));
+            return Err(Failure::Input(anyhow!(
+                "--modes: unknown mode `{m}` (multi-process, in-process, floor, record)"
+            )));
         }
     }
     let dir = std::env::temp_dir().join(format!("chapar-bench-{}", std::process::id()));

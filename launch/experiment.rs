@@ -281,7 +281,7 @@ fn one_run(sweep: &Sweep, out: &Path, job: &Job, in_process: bool) -> Result<Run
         sc.add_fault(k).map_err(|e| Failure::Input(anyhow!("{}: kill {e}", c.env)))?;
     }
     if in_process {
-        return Ok(crate::run::run_in_process(Arc::new(sc), c.method, None)?);
+        return crate::run::run_in_process(Arc::new(sc), c.method, None);
     }
     crate::mp::run_multi(&crate::mp::Launch {
         scenario_path: &path,

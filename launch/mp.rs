@@ -190,7 +190,11 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         let mut line = String::new();
         while matches!(tokio::io::AsyncBufReadExt::read_line(&mut stdout, &mut line).await, Ok(n) if n > 0) {
             let text = line.trim_end();
-            match (&hub, text.strip_prefix(chapar_view::record::LIVE_TICK), text.strip_prefix(chapar_view::record::LIVE_SCENE)) {
+            match (
+                &hub,
+                text.strip_prefix(chapar_view::record::LIVE_TICK),
+                text.strip_prefix(chapar_view::record::LIVE_SCENE),
+            ) {
                 (Some(h), Some(tick), _) => h.push_tick(tick),
                 (Some(h), None, Some(scene)) => h.set_scene(scene),
                 _ => result.push_str(text),

@@ -50,7 +50,8 @@ pub fn run(args: &RenderArgs) -> Result<(), Failure> {
     let (Some(first), Some(last)) = (rec.ticks.first(), rec.ticks.last()) else {
         return Err(Failure::Input(anyhow!("{}: the recording holds no tick", args.recording.display())));
     };
-    let range = |t: u64| anyhow!("{}: no tick {t} (recorded: {}..={})", args.recording.display(), first.tick, last.tick);
+    let range =
+        |t: u64| anyhow!("{}: no tick {t} (recorded: {}..={})", args.recording.display(), first.tick, last.tick);
     let draw_err = |e: render::RenderError| match e {
         render::RenderError::File { .. } => Failure::Input(e.into()),
         render::RenderError::Draw(_) => Failure::Runtime(e.into()),
@@ -66,8 +67,11 @@ pub fn run(args: &RenderArgs) -> Result<(), Failure> {
     if from > to {
         return Err(Failure::Input(anyhow!("--from {from} is after --to {to}")));
     }
-    let picked: Vec<_> =
-        rec.ticks.iter().filter(|t| t.tick >= from && t.tick <= to && (t.tick - from) % args.every == 0).collect();
+    let picked: Vec<_> = rec
+        .ticks
+        .iter()
+        .filter(|t| t.tick >= from && t.tick <= to && (t.tick - from).is_multiple_of(args.every))
+        .collect();
     if (args.gif.is_some() || args.frames.is_some()) && picked.is_empty() {
         return Err(Failure::Input(range(from)));
     }
@@ -78,7 +82,8 @@ pub fn run(args: &RenderArgs) -> Result<(), Failure> {
     if let Some(dir) = &args.frames {
         std::fs::create_dir_all(dir).map_err(|e| Failure::Input(anyhow!("--frames {}: {e}", dir.display())))?;
         for snap in &picked {
-            render::frame(&dir.join(format!("tick-{:06}.png", snap.tick)), &rec.scene, snap, args.width).map_err(draw_err)?;
+            render::frame(&dir.join(format!("tick-{:06}.png", snap.tick)), &rec.scene, snap, args.width)
+                .map_err(draw_err)?;
         }
         println!("{}: {} frames", dir.display(), picked.len());
     }

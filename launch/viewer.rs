@@ -233,7 +233,10 @@ async fn pace(State(hub): State<Arc<Hub>>, Query(q): Query<PaceQuery>) -> Respon
         "max" => f64::INFINITY,
         v => match v.parse::<f64>() {
             Ok(p) if p >= 0.0 && p.is_finite() => p,
-            _ => return (StatusCode::BAD_REQUEST, format!("`{v}` is not a pace (ticks per second ≥ 0, or max)")).into_response(),
+            _ => {
+                return (StatusCode::BAD_REQUEST, format!("`{v}` is not a pace (ticks per second ≥ 0, or max)"))
+                    .into_response();
+            }
         },
     };
     hub.lock().pace = Some(value);

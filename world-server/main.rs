@@ -171,7 +171,7 @@ impl Pacer {
         loop {
             match self.pace {
                 None => return Ok(()),
-                Some(p) if p == 0.0 => match control.recv_timeout(Duration::from_millis(200)) {
+                Some(0.0) => match control.recv_timeout(Duration::from_millis(200)) {
                     Ok(p) => self.set(p),
                     Err(RecvTimeoutError::Timeout) if chapar_bus::process::parent_gone() => {
                         return Err(chapar_bus::BusError::Ipc("chapar is gone".into()));

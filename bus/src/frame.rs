@@ -320,7 +320,10 @@ pub fn read_action(buf: &[u8]) -> Result<(u64, Action), WireError> {
     let len = get_u32(buf, 28)?;
     let color = match get_u32(buf, 32)? {
         0 => None,
-        c => Some(Color::from_code(u8::try_from(c - 1).map_err(|_| WireError::Field("color"))?).ok_or(WireError::Field("color"))?),
+        c => Some(
+            Color::from_code(u8::try_from(c - 1).map_err(|_| WireError::Field("color"))?)
+                .ok_or(WireError::Field("color"))?,
+        ),
     };
     let message = if len == NO_MESSAGE {
         None

@@ -98,9 +98,18 @@ impl Scene {
             spots: sc
                 .spots
                 .iter()
-                .map(|s| SceneSpot { id: s.id, rect: s.rect, color: s.color, capacity: Scenario::capacity(s.rect.area()) })
+                .map(|s| SceneSpot {
+                    id: s.id,
+                    rect: s.rect,
+                    color: s.color,
+                    capacity: Scenario::capacity(s.rect.area()),
+                })
                 .collect(),
-            chargers: sc.chargers.iter().map(|c: &Charger| SceneCharger { center: [c.center.x, c.center.y], radius_m: c.radius_m }).collect(),
+            chargers: sc
+                .chargers
+                .iter()
+                .map(|c: &Charger| SceneCharger { center: [c.center.x, c.center.y], radius_m: c.radius_m })
+                .collect(),
             agents: world
                 .agents()
                 .iter()
@@ -193,7 +202,12 @@ mod tests {
         assert!(working > 0, "some robots work in spots within 1500 ticks");
         let workers = snap.agents.iter().filter(|a| a.role == Role::Worker);
         assert!(workers.clone().all(|a| a.color.is_some() && a.energy_ticks.is_some()));
-        assert!(snap.agents.iter().filter(|a| a.role != Role::Worker).all(|a| a.color.is_none() && a.energy_ticks.is_none()));
+        assert!(
+            snap.agents
+                .iter()
+                .filter(|a| a.role != Role::Worker)
+                .all(|a| a.color.is_none() && a.energy_ticks.is_none())
+        );
     }
 
     #[test]

@@ -7,3 +7,4 @@ mod faults;
 mod methods;
 mod runtime;
 mod util;
+mod viewer;

@@ -204,7 +204,11 @@ impl Tap {
             None => None,
         };
         let live = outputs.live;
-        let scene_line = if live { serde_json::to_string(scene).map_err(|e| RecordError::Thread(e.to_string()))? } else { String::new() };
+        let scene_line = if live {
+            serde_json::to_string(scene).map_err(|e| RecordError::Thread(e.to_string()))?
+        } else {
+            String::new()
+        };
         let (tx, rx) = mpsc::sync_channel::<Snapshot>(64);
         let (back_tx, back) = mpsc::channel::<Snapshot>();
         let thread = std::thread::Builder::new()
@@ -292,8 +296,12 @@ impl Recording {
             let msg = msg.map_err(|e| format(format!("damaged MCAP ({e})")))?;
             let bad = |topic: &str, e: serde_json::Error| format(format!("{topic}: {e}"));
             match msg.channel.topic.as_str() {
-                TOPIC_SCENE => scene = Some(serde_json::from_slice::<Scene>(&msg.data).map_err(|e| bad(TOPIC_SCENE, e))?),
-                TOPIC_TICK => ticks.push(serde_json::from_slice::<Snapshot>(&msg.data).map_err(|e| bad(TOPIC_TICK, e))?),
+                TOPIC_SCENE => {
+                    scene = Some(serde_json::from_slice::<Scene>(&msg.data).map_err(|e| bad(TOPIC_SCENE, e))?)
+                }
+                TOPIC_TICK => {
+                    ticks.push(serde_json::from_slice::<Snapshot>(&msg.data).map_err(|e| bad(TOPIC_TICK, e))?)
+                }
                 TOPIC_FAULT => faults.push(serde_json::from_slice(&msg.data).map_err(|e| bad(TOPIC_FAULT, e))?),
                 TOPIC_RESULT => result = Some(serde_json::from_slice(&msg.data).map_err(|e| bad(TOPIC_RESULT, e))?),
                 _ => {}
@@ -302,7 +310,12 @@ impl Recording {
         let scene = scene.ok_or_else(|| format(format!("no {TOPIC_SCENE} message")))?;
         ticks.sort_by_key(|t| t.tick);
         if let Some(t) = ticks.iter().find(|t| t.agents.len() != scene.agents.len()) {
-            return Err(format(format!("tick {} has {} agents, the scene {}", t.tick, t.agents.len(), scene.agents.len())));
+            return Err(format(format!(
+                "tick {} has {} agents, the scene {}",
+                t.tick,
+                t.agents.len(),
+                scene.agents.len()
+            )));
         }
         Ok(Recording { scene, ticks, faults, result })
     }

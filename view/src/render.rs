@@ -147,8 +147,27 @@ pub fn draw<DB: DrawingBackend>(
     root.fill(&palette::BACKGROUND)?;
     let arena = layout.rect(&scene.arena);
     root.draw(&Rectangle::new(arena, palette::FLOOR.filled()))?;
+    // Station ranges first, cut to the arena by painting the margins over them.
+    for (a, info) in snap.agents.iter().zip(&scene.agents) {
+        if info.role == Role::Station && a.alive {
+            root.draw(&Circle::new(
+                layout.px(a.x, a.y),
+                layout.len(info.radio_range_m),
+                palette::STATION_RANGE.stroke_width(1),
+            ))?;
+        }
+    }
+    let (w, h) = (layout.width as i32, layout.height as i32);
+    let [(x0, y0), (x1, y1)] = arena;
+    for margin in [[(0, 0), (w, y0)], [(0, y1), (w, h)], [(0, y0), (x0, y1)], [(x1, y0), (w, y1)]] {
+        root.draw(&Rectangle::new(margin, palette::BACKGROUND.filled()))?;
+    }
     for c in &scene.chargers {
-        root.draw(&Circle::new(layout.px(c.center[0], c.center[1]), layout.len(c.radius_m), palette::CHARGER.filled()))?;
+        root.draw(&Circle::new(
+            layout.px(c.center[0], c.center[1]),
+            layout.len(c.radius_m),
+            palette::CHARGER.filled(),
+        ))?;
     }
     for (i, s) in scene.spots.iter().enumerate() {
         let [tl, br] = layout.rect(&s.rect);
@@ -167,12 +186,7 @@ pub fn draw<DB: DrawingBackend>(
     }
     root.draw(&Rectangle::new(arena, palette::WALL.stroke_width(3)))?;
     let pos = |a: &AgentState| layout.px(a.x, a.y);
-    // Station ranges, then the links, then the bodies on top.
-    for (a, info) in snap.agents.iter().zip(&scene.agents) {
-        if info.role == Role::Station && a.alive {
-            root.draw(&Circle::new(pos(a), layout.len(info.radio_range_m), palette::STATION_RANGE.stroke_width(1)))?;
-        }
-    }
+    // The links, then the bodies on top.
     for &[from, to] in &snap.links {
         if let (Some(a), Some(b)) = (snap.agents.get(from as usize), snap.agents.get(to as usize)) {
             root.draw(&PathElement::new(vec![pos(a), pos(b)], palette::LINK.stroke_width(1)))?;
@@ -194,7 +208,10 @@ pub fn draw<DB: DrawingBackend>(
             if let Some(c) = a.color {
                 root.draw(&Circle::new(p, r, palette::spot(c).stroke_width(2)))?;
             }
-            let tip = (p.0 + (f64::from(r) * a.heading.cos()).round() as i32, p.1 - (f64::from(r) * a.heading.sin()).round() as i32);
+            let tip = (
+                p.0 + (f64::from(r) * a.heading.cos()).round() as i32,
+                p.1 - (f64::from(r) * a.heading.sin()).round() as i32,
+            );
             root.draw(&PathElement::new(vec![p, tip], palette::HEADING.stroke_width(2)))?;
         }
         if !a.alive {
@@ -208,7 +225,7 @@ pub fn draw<DB: DrawingBackend>(
         let working: u32 = snap.occupancy.iter().map(|&n| u32::from(n)).sum();
         let alive = snap.agents.iter().filter(|a| a.alive && a.role == Role::Worker).count();
         let title = format!(
-            "{} · {} · tick {} ({:.1} s) · {} working · {} workers alive",
+            "{} · {} · tick {} ({:.1} s) · {} working · {} workers up",
             scene.name,
             scene.method.name(),
             snap.tick,
@@ -250,7 +267,9 @@ pub fn gif<'a>(
     delay_ms: u32,
 ) -> Result<usize, RenderError> {
     let layout = Layout::new(scene.arena, width);
-    let root = BitMapBackend::gif(path, (layout.width, layout.height), delay_ms).map_err(|e| file_err(path, e))?.into_drawing_area();
+    let root = BitMapBackend::gif(path, (layout.width, layout.height), delay_ms)
+        .map_err(|e| file_err(path, e))?
+        .into_drawing_area();
     let mut n = 0;
     for snap in snaps {
         draw(&root, &layout, scene, snap).map_err(draw_err)?;
@@ -310,7 +329,17 @@ mod tests {
     }
 
     fn agent(role: Role, id: u16, x: f64, y: f64, status: Status, alive: bool) -> AgentState {
-        AgentState { role, id, x, y, heading: std::f64::consts::FRAC_PI_2, status, color: None, energy_ticks: None, alive }
+        AgentState {
+            role,
+            id,
+            x,
+            y,
+            heading: std::f64::consts::FRAC_PI_2,
+            status,
+            color: None,
+            energy_ticks: None,
+            alive,
+        }
     }
 
     #[test]
