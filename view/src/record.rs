@@ -111,6 +111,8 @@ impl McapWriter {
         let err = |e: mcap::McapError| file_error(path, e);
         let mut out = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
+            // Level 1: a third of the CPU of the default for a file about 10 % larger.
+            .compression_level(1)
             .profile("")
             .library(concat!("chapar ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
@@ -186,15 +188,26 @@ pub struct TapOutputs {
 
 type Sink = (Option<McapWriter>, u64);
 
+/// Snapshots go to the thread in batches: one wake-up per batch rather than per tick (on two
+/// cores a wake-up per tick costs the lockstep loop more than the encoding does).
+const BATCH: usize = 64;
+/// A batch waits at most this long, so that a live viewer lags by no more than that.
+const BATCH_WAIT: std::time::Duration = std::time::Duration::from_millis(20);
+
 /// The recording thread: snapshots go in by a bounded channel (a slow disk slows the run down
 /// rather than losing ticks) and come back empty to be filled again, so that the steady state
 /// allocates nothing on the world's side.
 #[derive(Debug)]
 pub struct Tap {
-    tx: Option<mpsc::SyncSender<Snapshot>>,
-    back: mpsc::Receiver<Snapshot>,
+    tx: Option<mpsc::SyncSender<Vec<Snapshot>>>,
+    back: mpsc::Receiver<Vec<Snapshot>>,
     thread: Option<JoinHandle<Result<Sink, RecordError>>>,
-    result: Option<mpsc::SyncSender<String>>,
+    batch: Vec<Snapshot>,
+    /// Snapshots back from the thread, to be filled again.
+    spare: Vec<Snapshot>,
+    /// Batch vectors back from the thread, emptied.
+    empties: Vec<Vec<Snapshot>>,
+    since: std::time::Instant,
 }
 
 impl Tap {
@@ -209,8 +222,8 @@ impl Tap {
         } else {
             String::new()
         };
-        let (tx, rx) = mpsc::sync_channel::<Snapshot>(64);
-        let (back_tx, back) = mpsc::channel::<Snapshot>();
+        let (tx, rx) = mpsc::sync_channel::<Vec<Snapshot>>(4);
+        let (back_tx, back) = mpsc::channel::<Vec<Snapshot>>();
         let thread = std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || -> Result<Sink, RecordError> {
@@ -221,36 +234,68 @@ impl Tap {
                     let _ = writeln!(out, "{LIVE_SCENE}{scene_line}").and_then(|()| out.flush());
                 }
                 let mut last = 0;
-                for snap in rx {
-                    if let Some(w) = writer.as_mut() {
-                        w.tick(&snap)?;
+                for batch in rx {
+                    for snap in &batch {
+                        if let Some(w) = writer.as_mut() {
+                            w.tick(snap)?;
+                        }
+                        if live {
+                            line.extend_from_slice(LIVE_TICK.as_bytes());
+                            serde_json::to_writer(&mut line, snap).map_err(|e| RecordError::Thread(e.to_string()))?;
+                            line.push(b'\n');
+                        }
+                        last = snap.tick;
                     }
                     if live {
-                        line.clear();
-                        line.extend_from_slice(LIVE_TICK.as_bytes());
-                        serde_json::to_writer(&mut line, &snap).map_err(|e| RecordError::Thread(e.to_string()))?;
-                        line.push(b'\n');
                         let mut out = stdout.lock();
                         // The launcher may be gone; the run notices that on its own.
                         let _ = out.write_all(&line).and_then(|()| out.flush());
+                        line.clear();
                     }
-                    last = snap.tick;
-                    let _ = back_tx.send(snap);
+                    let _ = back_tx.send(batch);
                 }
                 Ok((writer, last))
             })
             .map_err(|e| RecordError::Thread(e.to_string()))?;
-        Ok(Tap { tx: Some(tx), back, thread: Some(thread), result: None })
+        Ok(Tap {
+            tx: Some(tx),
+            back,
+            thread: Some(thread),
+            batch: Vec::with_capacity(BATCH),
+            spare: Vec::new(),
+            empties: Vec::new(),
+            since: std::time::Instant::now(),
+        })
     }
 
     /// An empty snapshot to fill: one that came back from the thread, or a new one.
     pub fn blank(&mut self) -> Snapshot {
-        self.back.try_recv().unwrap_or_default()
+        if self.spare.is_empty() {
+            for mut used in self.back.try_iter() {
+                self.spare.append(&mut used);
+                self.empties.push(used);
+            }
+        }
+        self.spare.pop().unwrap_or_default()
     }
 
     pub fn send(&mut self, snap: Snapshot) -> Result<(), RecordError> {
+        self.batch.push(snap);
+        if self.batch.len() >= BATCH || self.since.elapsed() >= BATCH_WAIT {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), RecordError> {
+        self.since = std::time::Instant::now();
+        if self.batch.is_empty() {
+            return Ok(());
+        }
         let tx = self.tx.as_ref().ok_or_else(|| RecordError::Thread("already finished".into()))?;
-        if tx.send(snap).is_err() {
+        let next = self.empties.pop().unwrap_or_else(|| Vec::with_capacity(BATCH));
+        let full = std::mem::replace(&mut self.batch, next);
+        if tx.send(full).is_err() {
             // The thread ended early: it has an error to tell.
             return Err(self.join().err().unwrap_or_else(|| RecordError::Thread("stopped".into())));
         }
@@ -259,7 +304,6 @@ impl Tap {
 
     fn join(&mut self) -> Result<Sink, RecordError> {
         self.tx = None;
-        self.result = None;
         match self.thread.take() {
             Some(t) => t.join().map_err(|_| RecordError::Thread("panicked".into()))?,
             None => Err(RecordError::Thread("already finished".into())),
@@ -268,6 +312,7 @@ impl Tap {
 
     /// Wait for every snapshot to be written; close the file with the run's result.
     pub fn finish(mut self, result: Option<&str>) -> Result<(), RecordError> {
+        self.flush()?;
         let (writer, last) = self.join()?;
         match writer {
             Some(w) => w.finish(result, last),
