@@ -137,15 +137,20 @@ pub fn wrap_angle(a: f64) -> f64 {
     a
 }
 
-/// A uniform grid over a rectangle, holding item indices per cell. Rebuilt with `clear` +
-/// `insert`; its buffers are kept between rebuilds so steady-state use does not allocate.
+/// A uniform grid over a rectangle, holding item indices per cell. Rebuilt whole each time;
+/// its buffers are kept between rebuilds so steady-state use does not allocate.
 #[derive(Debug, Clone)]
 pub struct Grid {
     origin: Vec2,
     cell_m: f64,
     cols: usize,
     rows: usize,
-    cells: Vec<Vec<u32>>,
+    /// Items of cell `c` are `items[starts[c]..starts[c + 1]]` (a counting sort: two passes,
+    /// no per-cell vectors, no allocation once the buffers have grown to the item count).
+    starts: Vec<u32>,
+    items: Vec<u32>,
+    keyed: Vec<(u32, u32)>,
+    cursor: Vec<u32>,
 }
 
 impl Grid {
@@ -154,12 +159,15 @@ impl Grid {
         let size = bounds.size();
         let cols = ((size.x / cell_m).ceil() as usize).clamp(1, 4096);
         let rows = ((size.y / cell_m).ceil() as usize).clamp(1, 4096);
-        Self { origin: bounds.min, cell_m, cols, rows, cells: vec![Vec::new(); cols * rows] }
-    }
-
-    pub fn clear(&mut self) {
-        for c in &mut self.cells {
-            c.clear();
+        Self {
+            origin: bounds.min,
+            cell_m,
+            cols,
+            rows,
+            starts: vec![0; cols * rows + 1],
+            items: Vec::new(),
+            keyed: Vec::new(),
+            cursor: vec![0; cols * rows + 1],
         }
     }
 
@@ -170,9 +178,27 @@ impl Grid {
         (cx, cy)
     }
 
-    pub fn insert(&mut self, item: u32, p: Vec2) {
-        let (cx, cy) = self.cell_of(p);
-        self.cells[cy * self.cols + cx].push(item);
+    /// Replace the contents with `items` (id, position). Within a cell, items keep their order.
+    pub fn rebuild(&mut self, items: impl Iterator<Item = (u32, Vec2)>) {
+        self.keyed.clear();
+        self.starts.iter_mut().for_each(|s| *s = 0);
+        for (item, p) in items {
+            let (cx, cy) = self.cell_of(p);
+            let c = cy * self.cols + cx;
+            self.keyed.push((c as u32, item));
+            self.starts[c + 1] += 1;
+        }
+        for c in 1..self.starts.len() {
+            self.starts[c] += self.starts[c - 1];
+        }
+        self.cursor.copy_from_slice(&self.starts);
+        self.items.clear();
+        self.items.resize(self.keyed.len(), 0);
+        for &(c, item) in &self.keyed {
+            let slot = &mut self.cursor[c as usize];
+            self.items[*slot as usize] = item;
+            *slot += 1;
+        }
     }
 
     /// Calls `f` for every item whose cell touches the square of half-side `radius` around `p`.
@@ -182,10 +208,10 @@ impl Grid {
         let (x0, y0) = self.cell_of(p - Vec2::repeat(radius));
         let (x1, y1) = self.cell_of(p + Vec2::repeat(radius));
         for cy in y0..=y1 {
-            for cx in x0..=x1 {
-                for &item in &self.cells[cy * self.cols + cx] {
-                    f(item);
-                }
+            let row = cy * self.cols;
+            let (a, b) = (self.starts[row + x0] as usize, self.starts[row + x1 + 1] as usize);
+            for &item in &self.items[a..b] {
+                f(item);
             }
         }
     }
@@ -226,13 +252,19 @@ mod tests {
         let b = Rect { min: Vec2::zeros(), max: Vec2::new(10.0, 10.0) };
         let mut g = Grid::new(b, 1.0);
         let pts = [Vec2::new(0.5, 0.5), Vec2::new(5.0, 5.0), Vec2::new(5.4, 5.2), Vec2::new(9.9, 9.9)];
-        for (i, p) in pts.iter().enumerate() {
-            g.insert(i as u32, *p);
-        }
+        g.rebuild(pts.iter().enumerate().map(|(i, p)| (i as u32, *p)));
         let mut near = Vec::new();
         g.for_each_near(Vec2::new(5.1, 5.1), 0.5, |i| near.push(i));
         near.sort();
         assert_eq!(near, vec![1, 2]);
+        // A rebuild replaces everything; within a cell the order of insertion is kept.
+        g.rebuild([(7, Vec2::new(5.5, 5.5)), (3, Vec2::new(5.1, 5.9)), (9, Vec2::new(0.2, 0.2))].into_iter());
+        let mut near = Vec::new();
+        g.for_each_near(Vec2::new(5.5, 5.5), 0.1, |i| near.push(i));
+        assert_eq!(near, vec![7, 3]);
+        let mut all = Vec::new();
+        g.for_each_near(Vec2::new(5.0, 5.0), 100.0, |i| all.push(i));
+        assert_eq!(all, vec![9, 7, 3], "cells in order, each item once");
     }
 
     #[test]

@@ -202,6 +202,8 @@ pub struct Recorder {
     saturation_events: u32,
     idle_robot_ticks: u64,
     faults: Vec<FaultRecord>,
+    /// The tick's events, drained from the world (kept to reuse its buffer).
+    scratch: Vec<Event>,
 }
 
 impl Recorder {
@@ -226,6 +228,7 @@ impl Recorder {
             saturation_events: 0,
             idle_robot_ticks: 0,
             faults: Vec::new(),
+            scratch: Vec::with_capacity(4 * n),
         }
     }
 
@@ -294,10 +297,13 @@ impl Recorder {
     /// Step the world's events of one tick into the recorder.
     pub fn absorb(&mut self, world: &mut World) {
         let tick = world.tick().saturating_sub(1);
-        let events: Vec<Event> = world.drain_events().collect();
+        let mut events = std::mem::take(&mut self.scratch);
+        events.extend(world.drain_events());
         for e in &events {
             self.observe(e);
         }
+        events.clear();
+        self.scratch = events;
         self.end_tick(tick, world);
     }
 

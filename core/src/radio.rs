@@ -92,12 +92,7 @@ impl Medium {
         if offers.is_empty() {
             return;
         }
-        self.grid.clear();
-        for (i, n) in nodes.iter().enumerate() {
-            if n.alive {
-                self.grid.insert(i as u32, n.pos);
-            }
-        }
+        self.grid.rebuild(nodes.iter().enumerate().filter(|(_, n)| n.alive).map(|(i, n)| (i as u32, n.pos)));
         for (k, offer) in offers.iter().enumerate() {
             let sender = nodes[offer.from as usize];
             if !sender.alive {

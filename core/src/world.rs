@@ -259,6 +259,11 @@ struct Stepper {
     blocked: Vec<bool>,
     nodes: Vec<Node>,
     offers: Vec<Offer>,
+    /// Where each offer's message went in the delivery (it is written once, when first heard).
+    slot_of_offer: Vec<Option<u32>>,
+    /// Byte buffers of last tick's messages, reused for this tick's: no allocation per message
+    /// once the buffers are as large as the payloads.
+    spare_bytes: Vec<Vec<u8>>,
 }
 
 /// The whole simulated world.
@@ -368,6 +373,8 @@ impl World {
             blocked: vec![false; n],
             nodes: Vec::with_capacity(n),
             offers: Vec::with_capacity(n),
+            slot_of_offer: Vec::with_capacity(n),
+            spare_bytes: Vec::with_capacity(n),
         };
         let planned = scenario
             .planned_faults(method)
@@ -470,13 +477,8 @@ impl World {
     }
 
     fn rebuild_grid(&mut self) {
-        let g = &mut self.stepper.grid;
-        g.clear();
-        for (i, b) in self.bodies.iter().enumerate() {
-            if b.solid {
-                g.insert(i as u32, b.pos);
-            }
-        }
+        let bodies = self.bodies.iter().enumerate();
+        self.stepper.grid.rebuild(bodies.filter(|(_, b)| b.solid).map(|(i, b)| (i as u32, b.pos)));
     }
 
     fn sense(&self, i: usize) -> Sensors {
@@ -702,30 +704,31 @@ impl World {
     }
 
     fn deliver_radio(&mut self, actions: &[Action], delivery: &mut Delivery) {
-        delivery.messages.clear();
+        let st = &mut self.stepper;
+        st.spare_bytes.extend(delivery.messages.drain(..).map(|m| m.bytes));
         delivery.inbox.resize_with(self.bodies.len(), Vec::new);
         delivery.inbox.iter_mut().for_each(Vec::clear);
-        let st = &mut self.stepper;
         st.nodes.clear();
         st.nodes.extend(self.bodies.iter().map(|b| Node { pos: b.pos, alive: b.alive }));
         st.offers.clear();
-        let mut payloads: Vec<&[u8]> = Vec::new();
         for (i, a) in actions.iter().enumerate().take(self.bodies.len()) {
             if let Some(m) = &a.message
                 && self.bodies[i].alive
             {
                 st.offers.push(Offer { from: i as u32, range_m: self.info[i].radio_range_m, len: m.len() });
-                payloads.push(m);
             }
         }
         let info = &self.info;
-        let mut slot_of_offer: Vec<Option<u32>> = vec![None; st.offers.len()];
-        let offers = &st.offers;
+        st.slot_of_offer.clear();
+        st.slot_of_offer.resize(st.offers.len(), None);
+        let (offers, slots, spare) = (&st.offers, &mut st.slot_of_offer, &mut st.spare_bytes);
         self.medium.route(&st.nodes, offers, &self.scenario.obstacles, |k, rx| {
-            let slot = *slot_of_offer[k].get_or_insert_with(|| {
-                delivery
-                    .messages
-                    .push(Message { from: info[offers[k].from as usize].agent, bytes: payloads[k].to_vec() });
+            let slot = *slots[k].get_or_insert_with(|| {
+                let from = offers[k].from as usize;
+                let mut bytes = spare.pop().unwrap_or_default();
+                bytes.clear();
+                bytes.extend_from_slice(actions[from].message.as_deref().unwrap_or_default());
+                delivery.messages.push(Message { from: info[from].agent, bytes });
                 (delivery.messages.len() - 1) as u32
             });
             delivery.inbox[rx as usize].push(slot);

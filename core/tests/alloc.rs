@@ -1,0 +1,84 @@
+//! Counting allocator: what the steady-state tick allocates (PAPER-independent; issue 7).
+#![allow(unsafe_code)] // a GlobalAlloc impl is unsafe by definition
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::Arc;
+
+struct Counting;
+
+thread_local! {
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    COUNT.with(Cell::get)
+}
+
+use chapar_core::Scenario;
+use chapar_core::controller::Agent;
+use chapar_core::metrics::Recorder;
+use chapar_core::scenario::Method;
+use chapar_core::world::{Action, Delivery, World};
+
+/// The world's side of a tick — sense, step (physics, collisions, radio routing, message copies
+/// into the delivery), metrics — allocates nothing once warmed up, for every method. The
+/// controllers run in the loop (they make the traffic) but are not counted: they still
+/// allocate (table decode on merge, encode per flood), as the issue notes say.
+#[test]
+fn the_worlds_steady_state_tick_allocates_nothing() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper/exp2-3g3b.toml");
+    for m in Method::ALL {
+        let sc = Arc::new(Scenario::load(std::path::Path::new(path)).expect("loads").with_overrides(None, Some(3000)));
+        let mut world = World::new(Arc::clone(&sc), m);
+        let mut agents: Vec<Agent> = world.agents().iter().map(|a| Agent::new(&sc, m, a.agent)).collect();
+        let mut rec = Recorder::new(&world);
+        let mut sensors = Vec::new();
+        let mut actions = vec![Action::default(); agents.len()];
+        let mut delivery = Delivery::default();
+        let (mut world_allocs, mut messages) = (0, 0);
+        for t in 0..1200 {
+            let a0 = allocations();
+            world.sense_all(&mut sensors);
+            let a1 = allocations();
+            for (i, ag) in agents.iter_mut().enumerate() {
+                actions[i] = ag.step(&sensors[i], delivery.source(i).inbox());
+            }
+            let a2 = allocations();
+            world.step(&actions, &mut delivery);
+            rec.absorb(&mut world);
+            let a3 = allocations();
+            if t >= 800 {
+                world_allocs += (a1 - a0) + (a3 - a2);
+                messages += delivery.messages.len();
+            }
+        }
+        assert!(messages > 100, "{m:?}: the radio carried traffic ({messages} messages)");
+        assert_eq!(world_allocs, 0, "{m:?}: allocations by the world in 400 steady-state ticks");
+    }
+}
+
+#[test]
+fn the_counter_counts() {
+    let before = allocations();
+    let v: Vec<u64> = std::hint::black_box(vec![1, 2, 3]);
+    assert_eq!(allocations() - before, 1);
+    drop(v);
+}
