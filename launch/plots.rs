@@ -1,7 +1,6 @@
 //! Figures with plotters, each drawn twice from the same code: PNG and SVG.
 
 use std::path::Path;
-use std::sync::OnceLock;
 
 use anyhow::anyhow;
 use plotters::coord::Shift;
@@ -9,27 +8,11 @@ use plotters::prelude::*;
 
 use crate::stats::Estimate;
 
-const FONT_PATHS: [&str; 3] = [
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-];
 const SIZE: (u32, u32) = (800, 560);
 
-/// Register the text font once (plotters draws text with ab_glyph from a TTF file).
+/// Register the text font once (shared with the arena pictures).
 fn font() -> anyhow::Result<()> {
-    static DONE: OnceLock<Result<(), String>> = OnceLock::new();
-    DONE.get_or_init(|| {
-        let bytes = FONT_PATHS
-            .iter()
-            .find_map(|p| std::fs::read(p).ok())
-            .ok_or_else(|| format!("no DejaVu Sans font found ({}); install fonts-dejavu-core", FONT_PATHS[0]))?;
-        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
-            .map_err(|_| "the font does not load".to_string())
-    })
-    .clone()
-    .map_err(|e| anyhow!(e))
+    chapar_view::render::font().map_err(|e| anyhow!(e))
 }
 
 /// A named series of estimates, one per x category.

@@ -91,6 +91,21 @@ fn render_draws_a_recorded_tick_and_refuses_bad_input() {
     assert_eq!(names.len(), 4, "ticks 100, 130, 160, 190: {names:?}");
     assert!(names.contains(&"tick-000190.png".to_string()));
 
+    // The replay server: the page, the scene and the recorded ticks, until Ctrl-C.
+    let mut view =
+        chapar().arg("view").arg(&rec).args(["--port", "0"]).stderr(Stdio::piped()).spawn().expect("view starts");
+    let line = line_with(view.stderr.take().expect("stderr"), "replay of", Duration::from_secs(20)).expect("the URL");
+    let addr = line.split("http://").nth(1).and_then(|s| s.split('/').next()).expect("host:port").to_string();
+    assert!(http_get(&addr, "/").contains("<canvas id=\"arena\""));
+    let state: Value = serde_json::from_str(&http_get(&addr, "/api/state")).expect("state JSON");
+    assert_eq!((state["live"].as_bool(), state["ticks"].as_u64()), (Some(false), Some(400)));
+    let ticks: Vec<Snapshot> = serde_json::from_str(&http_get(&addr, "/api/ticks?from=10&to=12")).expect("ticks JSON");
+    let recorded = Recording::read(&rec).expect("reads");
+    assert_eq!(ticks, recorded.ticks[10..12].to_vec());
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(view.id() as i32), nix::sys::signal::Signal::SIGINT)
+        .expect("SIGINT");
+    assert!(view.wait().expect("exits").success(), "Ctrl-C ends a replay cleanly");
+
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, "not a recording").expect("write");
     for (args, needle) in [
