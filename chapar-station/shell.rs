@@ -39,21 +39,21 @@ pub fn agent_main(
         }
     };
     let oversized = sc.radio.max_payload_bytes as usize + 1;
-    let step = |s: &chapar_core::world::Sensors, inbox: chapar_core::world::Inbox<'_>| {
-        if floor {
-            return chapar_core::world::Action::default();
-        }
-        let mut a = controller.step(s, inbox);
-        if hostile {
-            // Every other tick a payload that is not a table, in between one over the size cap.
-            a.message = Some(if s.tick.is_multiple_of(2) {
-                vec![0xAB; 1 + (s.tick % 50) as usize]
-            } else {
-                vec![0; oversized]
-            });
-        }
-        a
-    };
+    let step =
+        |s: &chapar_core::world::Sensors, inbox: chapar_core::world::Inbox<'_>, a: &mut chapar_core::world::Action| {
+            if floor {
+                return;
+            }
+            controller.step_into(s, inbox, a);
+            if hostile {
+                // Every other tick a payload that is not a table, in between one over the size cap.
+                a.message = Some(if s.tick.is_multiple_of(2) {
+                    vec![0xAB; 1 + (s.tick % 50) as usize]
+                } else {
+                    vec![0; oversized]
+                });
+            }
+        };
     match serve_agent(env, me, &agents, step) {
         Ok(AgentEnd::Over | AgentEnd::Failed) => ExitCode::SUCCESS,
         Err(e) => {

@@ -288,7 +288,9 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
     let mut sensors = Vec::with_capacity(n);
     let mut delivery = Delivery::default();
     let mut actions = vec![Action::default(); n];
-    let mut answers: Vec<Option<Action>> = vec![None; n];
+    // Each agent's answer is decoded straight into actions[i], reusing its message buffer, so
+    // a steady-state tick allocates nothing.
+    let mut got = vec![false; n];
     let mut alive = vec![true; n];
     let period = Duration::from_secs_f64(sc.framework.control_period_s);
     for tick in 0..sc.framework.run_ticks {
@@ -314,7 +316,7 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
                 alive: &alive,
                 delivery: &delivery,
             })?;
-            let _ = link.collect(tick, &alive, &mut answers, None)?;
+            let _ = link.collect(tick, &alive, &mut actions, &mut got, None)?;
             tick_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
             continue;
         }
@@ -324,18 +326,20 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
             *a = b.alive;
         }
         link.publish(&FrameParts { tick, over: false, sensors: &sensors, alive: &alive, delivery: &delivery })?;
-        let got = link.collect(tick, &alive, &mut answers, until)?;
-        for &i in got.dead.iter().chain(&got.hung) {
+        let collected = link.collect(tick, &alive, &mut actions, &mut got, until)?;
+        for &i in collected.dead.iter().chain(&collected.hung) {
             tracing::warn!(agent = %agents[i], tick, "agent failed (process gone or silent)");
             world.fail(i, false);
         }
-        world.count_invalid(got.invalid);
-        for (a, answer) in actions.iter_mut().zip(answers.iter_mut()) {
-            match answer.take() {
-                Some(new) => *a = new,
+        world.count_invalid(collected.invalid);
+        for (a, &fresh) in actions.iter_mut().zip(&got) {
+            if fresh {
+                continue;
+            } else if realtime {
                 // Real time: a late agent keeps its last command (but says nothing new).
-                None if realtime => a.message = None,
-                None => *a = Action::default(),
+                a.message = None;
+            } else {
+                *a = Action::default();
             }
         }
         if realtime && let Some(u) = until {
@@ -372,7 +376,7 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
         alive: &alive,
         delivery: &delivery,
     })?;
-    let _ = link.collect(BYE_TICK, &alive, &mut answers, None)?;
+    let _ = link.collect(BYE_TICK, &alive, &mut actions, &mut got, None)?;
     let mut result = recorder.finish(&world, method);
     result.mode = if floor {
         "floor"

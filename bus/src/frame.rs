@@ -245,6 +245,7 @@ impl<'a> FrameView<'a> {
     }
 
     /// Agent `i`'s inbox, checked: every index and every payload it points to is in bounds.
+    /// Nothing is copied or collected: the messages are read from the frame when asked for.
     pub fn inbox(&self, i: usize) -> Result<FrameInbox<'a>, WireError> {
         let at = self.rec(i)?;
         let start = get_u32(self.buf, at + 100)? as usize;
@@ -253,37 +254,53 @@ impl<'a> FrameView<'a> {
             return Err(WireError::Bounds("inbox"));
         }
         let inbox_at = HEADER + self.agents * AGENT_REC;
-        let msgs_at = inbox_at + 4 * self.entries;
-        let mut refs = Vec::with_capacity(len);
+        let inbox = FrameInbox {
+            buf: self.buf,
+            indices_at: inbox_at + 4 * start,
+            msgs_at: inbox_at + 4 * self.entries,
+            messages: self.messages,
+            len,
+        };
         for k in 0..len {
-            let idx = get_u32(self.buf, inbox_at + 4 * (start + k))? as usize;
-            if idx >= self.messages {
-                return Err(WireError::Bounds("message index"));
-            }
-            let m = msgs_at + idx * MSG_REC;
-            let role = role_of(self.buf[m])?;
-            let id = get_u16(self.buf, m + 2)?;
-            let off = get_u32(self.buf, m + 4)? as usize;
-            let n = get_u32(self.buf, m + 8)? as usize;
-            let bytes = off.checked_add(n).and_then(|e| self.buf.get(off..e)).ok_or(WireError::Bounds("payload"))?;
-            refs.push(MsgRef { from: AgentRef { role, id }, bytes });
+            inbox.entry(k)?;
         }
-        Ok(FrameInbox { refs })
+        Ok(inbox)
     }
 }
 
-/// An agent's inbox pointing into a frame.
-#[derive(Debug, Clone)]
+/// An agent's inbox pointing into a frame (checked when made).
+#[derive(Debug, Clone, Copy)]
 pub struct FrameInbox<'a> {
-    refs: Vec<MsgRef<'a>>,
+    buf: &'a [u8],
+    indices_at: usize,
+    msgs_at: usize,
+    messages: usize,
+    len: usize,
+}
+
+impl<'a> FrameInbox<'a> {
+    fn entry(&self, k: usize) -> Result<MsgRef<'a>, WireError> {
+        let idx = get_u32(self.buf, self.indices_at + 4 * k)? as usize;
+        if idx >= self.messages {
+            return Err(WireError::Bounds("message index"));
+        }
+        let m = self.msgs_at + idx * MSG_REC;
+        let role = role_of(get::<1>(self.buf, m)?[0])?;
+        let id = get_u16(self.buf, m + 2)?;
+        let off = get_u32(self.buf, m + 4)? as usize;
+        let n = get_u32(self.buf, m + 8)? as usize;
+        let bytes = off.checked_add(n).and_then(|e| self.buf.get(off..e)).ok_or(WireError::Bounds("payload"))?;
+        Ok(MsgRef { from: AgentRef { role, id }, bytes })
+    }
 }
 
 impl InboxSource for FrameInbox<'_> {
     fn count(&self) -> usize {
-        self.refs.len()
+        self.len
     }
     fn message(&self, k: usize) -> MsgRef<'_> {
-        self.refs[k]
+        // Every entry was checked when the inbox was made; an empty message is unreachable.
+        self.entry(k).unwrap_or(MsgRef { from: AgentRef { role: Role::Worker, id: 0 }, bytes: &[] })
     }
 }
 
@@ -312,6 +329,16 @@ pub fn write_action(buf: &mut [u8], tick: u64, a: &Action) {
 
 /// Decode an action: its tick and the action (the payload copied out).
 pub fn read_action(buf: &[u8]) -> Result<(u64, Action), WireError> {
+    let mut a = Action::default();
+    let tick = read_action_into(buf, &mut a, &mut Vec::new())?;
+    Ok((tick, a))
+}
+
+/// [`read_action`] into `out`, reusing buffers: the payload goes into the message buffer `out`
+/// held, or into `spare`; an action without a message leaves its old buffer in `spare`. The
+/// world decodes each agent's answer this way, so a steady-state tick copies without
+/// allocating. On error `out` is left as it was.
+pub fn read_action_into(buf: &[u8], out: &mut Action, spare: &mut Vec<u8>) -> Result<u64, WireError> {
     let tick = get_u64(buf, 0)?;
     let wheels_rad_s = [get_f64(buf, 8)?, get_f64(buf, 16)?];
     let status = Status::from_code(get::<1>(buf, 24)?[0]).ok_or(WireError::Field("status"))?;
@@ -325,13 +352,33 @@ pub fn read_action(buf: &[u8]) -> Result<(u64, Action), WireError> {
                 .ok_or(WireError::Field("color"))?,
         ),
     };
-    let message = if len == NO_MESSAGE {
+    let payload = if len == NO_MESSAGE {
         None
     } else {
         let end = ACTION_HEADER.checked_add(len as usize).ok_or(WireError::Bounds("payload"))?;
-        Some(buf.get(ACTION_HEADER..end).ok_or(WireError::Bounds("payload"))?.to_vec())
+        Some(buf.get(ACTION_HEADER..end).ok_or(WireError::Bounds("payload"))?)
     };
-    Ok((tick, Action { wheels_rad_s, status, message, found_spot, invalid_rx, color }))
+    let old = out.message.take();
+    let message = match payload {
+        Some(p) => {
+            let mut m = old.unwrap_or_else(|| std::mem::take(spare));
+            m.clear();
+            // Room for the sender's table to grow by a few rows without a new buffer.
+            m.reserve(2 * p.len());
+            m.extend_from_slice(p);
+            Some(m)
+        }
+        None => {
+            if let Some(m) = old
+                && m.capacity() > spare.capacity()
+            {
+                *spare = m;
+            }
+            None
+        }
+    };
+    *out = Action { wheels_rad_s, status, message, found_spot, invalid_rx, color };
+    Ok(tick)
 }
 
 #[cfg(test)]

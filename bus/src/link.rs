@@ -311,6 +311,10 @@ pub struct WorldLink {
     actions: Vec<Subscriber<Svc, [u8], ()>>,
     _services: Services,
     pids: Vec<Option<i32>>,
+    /// Scratch of `collect`, kept so that a tick allocates nothing: who has not answered yet,
+    /// and per agent a spare message buffer.
+    pending: Vec<usize>,
+    spares: Vec<Vec<u8>>,
 }
 
 impl std::fmt::Debug for WorldLink {
@@ -349,6 +353,8 @@ impl WorldLink {
             actions,
             _services: services,
             pids: vec![None; agents.len()],
+            pending: Vec::with_capacity(agents.len()),
+            spares: vec![Vec::new(); agents.len()],
         })
     }
 
@@ -433,38 +439,59 @@ impl WorldLink {
         Ok(())
     }
 
-    /// Collect tick `tick`'s action from every agent with `waiting[i]`; `out[i]` receives it.
-    /// Returns once every such agent has answered, died, or passed the reply deadline — or, with
-    /// `until` (real-time mode), when that instant has passed (the rest are `late`).
+    /// Collect tick `tick`'s action from every agent with `waiting[i]`: each answer is decoded
+    /// into `out[i]` (reusing its buffers) and `got[i]` set. Returns once every such agent has
+    /// answered, died, or passed the reply deadline — or, with `until` (real-time mode), when
+    /// that instant has passed (the rest are `late`).
     pub fn collect(
         &mut self,
         tick: u64,
         waiting: &[bool],
-        out: &mut [Option<Action>],
+        out: &mut [Action],
+        got: &mut [bool],
+        until: Option<Instant>,
+    ) -> Result<Collected, BusError> {
+        let mut pending = std::mem::take(&mut self.pending);
+        pending.clear();
+        pending.extend((0..self.agents.len()).filter(|&i| waiting[i]));
+        got.iter_mut().for_each(|g| *g = false);
+        let result = self.collect_pending(tick, &mut pending, out, got, until);
+        self.pending = pending;
+        result
+    }
+
+    fn collect_pending(
+        &mut self,
+        tick: u64,
+        pending: &mut Vec<usize>,
+        out: &mut [Action],
+        got: &mut [bool],
         until: Option<Instant>,
     ) -> Result<Collected, BusError> {
         let mut done = Collected::default();
-        let mut pending: Vec<usize> = (0..self.agents.len()).filter(|&i| waiting[i]).collect();
         let start = Instant::now();
         let mut last_news = start;
         loop {
             let before = pending.len();
+            let (actions, spares) = (&self.actions, &mut self.spares);
             pending.retain(|&i| {
-                let sub = &self.actions[i];
                 loop {
-                    match sub.receive() {
-                        Ok(Some(sample)) => match frame::read_action(sample.payload()) {
-                            Ok((t, a)) if t == tick => {
-                                out[i] = Some(a);
-                                return false;
+                    match actions[i].receive() {
+                        Ok(Some(sample)) => {
+                            match frame::read_action_into(sample.payload(), &mut out[i], &mut spares[i]) {
+                                Ok(t) if t == tick => {
+                                    got[i] = true;
+                                    return false;
+                                }
+                                Ok(_) => {} // a late hello or an old tick
+                                Err(_) => {
+                                    done.invalid += 1;
+                                    out[i] = Action::default();
+                                    got[i] = true;
+                                    return false;
+                                }
                             }
-                            Ok(_) => {} // a late hello or an old tick
-                            Err(_) => {
-                                done.invalid += 1;
-                                out[i] = Some(Action::default());
-                                return false;
-                            }
-                        },
+                        }
                         Ok(None) | Err(_) => return true,
                     }
                 }
@@ -476,7 +503,7 @@ impl WorldLink {
                 last_news = Instant::now();
             }
             if until.is_some_and(|u| Instant::now() >= u) {
-                done.late.append(&mut pending);
+                done.late.append(pending);
                 return Ok(done);
             }
             if last_news.elapsed() >= LIVENESS_CHECK {
@@ -501,7 +528,7 @@ impl WorldLink {
                     return Ok(done);
                 }
                 if start.elapsed() >= REPLY_DEADLINE {
-                    done.hung.append(&mut pending);
+                    done.hung.append(pending);
                     return Ok(done);
                 }
                 last_news = Instant::now();
@@ -729,23 +756,26 @@ pub fn serve_agent(
     env: RunEnv,
     me: AgentRef,
     agents: &[AgentRef],
-    mut step: impl FnMut(&chapar_core::world::Sensors, chapar_core::world::Inbox<'_>) -> Action,
+    mut step: impl FnMut(&chapar_core::world::Sensors, chapar_core::world::Inbox<'_>, &mut Action),
 ) -> Result<AgentEnd, BusError> {
     let index =
         agents.iter().position(|a| *a == me).ok_or_else(|| BusError::Ipc(format!("{me} is not part of this run")))?;
     let mut link = AgentLink::connect(env, me, agents.len(), STARTUP_TIMEOUT)?;
+    // One action, refilled every tick: its message buffer goes back to the controller.
+    let mut action = Action::default();
     while let Some(frame) = link.next_frame()? {
         if frame.view()?.over {
             break;
         }
-        let (tick, action) = {
+        let tick = {
             let v = frame.view()?;
             if !v.alive(index)? {
                 return Ok(AgentEnd::Failed);
             }
             let sensors = v.sensors(index)?;
             let inbox = v.inbox(index)?;
-            (v.tick, step(&sensors, chapar_core::world::Inbox::new(&inbox)))
+            step(&sensors, chapar_core::world::Inbox::new(&inbox), &mut action);
+            v.tick
         };
         drop(frame);
         link.send(tick, &action)?;

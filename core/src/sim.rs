@@ -56,11 +56,11 @@ impl Simulation {
         self.world.sense_all(&mut self.sensors);
         let bodies = self.world.bodies();
         for (i, agent) in self.agents.iter_mut().enumerate() {
-            self.actions[i] = if bodies[i].alive {
-                agent.step(&self.sensors[i], self.delivery.source(i).inbox())
+            if bodies[i].alive {
+                agent.step_into(&self.sensors[i], self.delivery.source(i).inbox(), &mut self.actions[i]);
             } else {
-                Action::default()
-            };
+                self.actions[i] = Action::default();
+            }
         }
         let mut delivery = std::mem::take(&mut self.delivery);
         self.world.step(&self.actions, &mut delivery);

@@ -198,13 +198,22 @@ impl Table {
 
     /// The wire encoding: magic, version, then the rows (bincode, varint integers).
     pub fn encode(&self) -> Vec<u8> {
-        let mut out = vec![WIRE_MAGIC, WIRE_VERSION];
-        let wire: Vec<WireRow> = self.rows.iter().map(WireRow::from).collect();
-        // Encoding plain integers and floats into a Vec cannot fail.
-        if let Ok(bytes) = bincode::serde::encode_to_vec(&wire, bincode::config::standard()) {
-            out.extend_from_slice(&bytes);
-        }
+        let mut out = Vec::new();
+        self.encode_into(&mut out);
         out
+    }
+
+    /// [`Self::encode`] into `out` (cleared first): the same bytes — a bincode sequence, its
+    /// length then each row — written without building anything on the way.
+    pub fn encode_into(&self, out: &mut Vec<u8>) {
+        out.clear();
+        out.extend_from_slice(&[WIRE_MAGIC, WIRE_VERSION]);
+        let config = bincode::config::standard();
+        // Encoding plain integers and floats into a Vec cannot fail.
+        let _ = bincode::encode_into_std_write(self.rows.len() as u64, out, config);
+        for r in &self.rows {
+            let _ = bincode::serde::encode_into_std_write(WireRow::from(r), out, config);
+        }
     }
 }
 
@@ -260,6 +269,24 @@ impl From<&Row> for WireRow {
 
 /// Decode a received table; any malformed input is an error, never a panic.
 pub fn decode(bytes: &[u8]) -> Result<Vec<Row>, WireError> {
+    let mut rows = Vec::new();
+    decode_into(bytes, &mut rows)?;
+    Ok(rows)
+}
+
+/// [`decode`] into `out` (cleared first), so that a receiver reuses one buffer: the rows are
+/// read one by one from the bincode sequence (its length, then each row), nothing else is
+/// allocated. On error `out` holds no row.
+pub fn decode_into(bytes: &[u8], out: &mut Vec<Row>) -> Result<(), WireError> {
+    out.clear();
+    let done = decode_rows(bytes, out);
+    if done.is_err() {
+        out.clear();
+    }
+    done
+}
+
+fn decode_rows(bytes: &[u8], out: &mut Vec<Row>) -> Result<(), WireError> {
     let [magic, version, body @ ..] = bytes else {
         return Err(WireError::Short);
     };
@@ -269,41 +296,42 @@ pub fn decode(bytes: &[u8]) -> Result<Vec<Row>, WireError> {
     if *version != WIRE_VERSION {
         return Err(WireError::Version(*version));
     }
-    // The limit bounds what a hostile length prefix can make the decoder allocate.
-    let config = bincode::config::standard().with_limit::<{ 64 * MAX_ROWS }>();
-    let (wire, used): (Vec<WireRow>, usize) =
-        bincode::serde::decode_from_slice(body, config).map_err(|e| WireError::Decode(e.to_string()))?;
+    let config = bincode::config::standard();
+    let decode_err = |e: bincode::error::DecodeError| WireError::Decode(e.to_string());
+    let (len, mut used): (u64, usize) = bincode::decode_from_slice(body, config).map_err(decode_err)?;
+    // Checked before anything is read, so a hostile length costs nothing.
+    if len > MAX_ROWS as u64 {
+        return Err(WireError::TooManyRows(usize::try_from(len).unwrap_or(usize::MAX)));
+    }
+    for row in 0..len as usize {
+        let rest = body.get(used..).unwrap_or_default();
+        let (w, n): (WireRow, usize) = bincode::serde::decode_from_slice(rest, config).map_err(decode_err)?;
+        used += n;
+        let bad = |reason| WireError::BadRow { row, reason };
+        let color = Color::from_code(w.color).ok_or(bad("color is neither 0 nor 1"))?;
+        if !(w.x_m.is_finite() && w.y_m.is_finite() && w.z_m.is_finite()) {
+            return Err(bad("centre is not finite"));
+        }
+        if w.deployed > w.capacity.saturating_mul(4).max(64) || w.needed > w.capacity {
+            return Err(bad("deployed or needed inconsistent with capacity"));
+        }
+        out.push(Row {
+            occupied: w.occupied,
+            x_m: w.x_m,
+            y_m: w.y_m,
+            z_m: w.z_m,
+            capacity: w.capacity,
+            deployed: w.deployed,
+            needed: w.needed,
+            hops: w.hops,
+            time: w.time,
+            color,
+        });
+    }
     if used != body.len() {
         return Err(WireError::Trailing(body.len() - used));
     }
-    if wire.len() > MAX_ROWS {
-        return Err(WireError::TooManyRows(wire.len()));
-    }
-    wire.iter()
-        .enumerate()
-        .map(|(row, w)| {
-            let bad = |reason| WireError::BadRow { row, reason };
-            let color = Color::from_code(w.color).ok_or(bad("color is neither 0 nor 1"))?;
-            if !(w.x_m.is_finite() && w.y_m.is_finite() && w.z_m.is_finite()) {
-                return Err(bad("centre is not finite"));
-            }
-            if w.deployed > w.capacity.saturating_mul(4).max(64) || w.needed > w.capacity {
-                return Err(bad("deployed or needed inconsistent with capacity"));
-            }
-            Ok(Row {
-                occupied: w.occupied,
-                x_m: w.x_m,
-                y_m: w.y_m,
-                z_m: w.z_m,
-                capacity: w.capacity,
-                deployed: w.deployed,
-                needed: w.needed,
-                hops: w.hops,
-                time: w.time,
-                color,
-            })
-        })
-        .collect()
+    Ok(())
 }
 
 #[cfg(test)]
@@ -312,6 +340,37 @@ mod tests {
 
     fn row(color: Color, x: f64, y: f64, time: u64) -> Row {
         Row::discovered(color, [x, y], 3, time)
+    }
+
+    #[test]
+    fn the_streamed_encoding_is_the_bincode_sequence_and_buffers_are_reused() {
+        let mut t = Table::new();
+        for k in 0..40u32 {
+            t.discover(row(
+                if k % 2 == 0 { Color::Green } else { Color::Black },
+                f64::from(k),
+                0.5 * f64::from(k),
+                7 * u64::from(k),
+            ));
+        }
+        // The reference: the whole Vec<WireRow> through bincode, as the wire format was defined.
+        let wire: Vec<WireRow> = t.rows().iter().map(WireRow::from).collect();
+        let mut reference = vec![WIRE_MAGIC, WIRE_VERSION];
+        reference.extend(bincode::serde::encode_to_vec(&wire, bincode::config::standard()).expect("encodes"));
+        let mut buf = vec![1, 2, 3];
+        t.encode_into(&mut buf);
+        assert_eq!(buf, reference);
+        let mut rows = vec![row(Color::Green, 9.0, 9.0, 1)];
+        decode_into(&buf, &mut rows).expect("decodes");
+        assert_eq!(rows, t.rows());
+        let cap = rows.capacity();
+        decode_into(&buf, &mut rows).expect("decodes again");
+        assert_eq!(rows.capacity(), cap, "the buffer is reused");
+        assert!(decode_into(&buf[..buf.len() - 1], &mut rows).is_err());
+        assert!(rows.is_empty(), "no rows after an error");
+        let mut long = buf.clone();
+        long.push(0);
+        assert_eq!(decode_into(&long, &mut rows), Err(WireError::Trailing(1)));
     }
 
     #[test]

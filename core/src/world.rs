@@ -374,7 +374,9 @@ impl World {
             nodes: Vec::with_capacity(n),
             offers: Vec::with_capacity(n),
             slot_of_offer: Vec::with_capacity(n),
-            spare_bytes: Vec::with_capacity(n),
+            // One buffer per possible message of a tick, each as large as the medium lets a
+            // payload be (larger ones are dropped as oversized): they never grow.
+            spare_bytes: (0..n).map(|_| Vec::with_capacity(sc.radio.max_payload_bytes as usize)).collect(),
         };
         let planned = scenario
             .planned_faults(method)
@@ -705,8 +707,12 @@ impl World {
 
     fn deliver_radio(&mut self, actions: &[Action], delivery: &mut Delivery) {
         let st = &mut self.stepper;
+        let n = self.bodies.len();
         st.spare_bytes.extend(delivery.messages.drain(..).map(|m| m.bytes));
-        delivery.inbox.resize_with(self.bodies.len(), Vec::new);
+        // At most one message per agent per tick, and each heard at most once by each agent:
+        // sized for that once, these never grow.
+        delivery.messages.reserve(n);
+        delivery.inbox.resize_with(n, || Vec::with_capacity(n));
         delivery.inbox.iter_mut().for_each(Vec::clear);
         st.nodes.clear();
         st.nodes.extend(self.bodies.iter().map(|b| Node { pos: b.pos, alive: b.alive }));
@@ -725,9 +731,10 @@ impl World {
         self.medium.route(&st.nodes, offers, &self.scenario.obstacles, |k, rx| {
             let slot = *slots[k].get_or_insert_with(|| {
                 let from = offers[k].from as usize;
+                let payload = actions[from].message.as_deref().unwrap_or_default();
                 let mut bytes = spare.pop().unwrap_or_default();
                 bytes.clear();
-                bytes.extend_from_slice(actions[from].message.as_deref().unwrap_or_default());
+                bytes.extend_from_slice(payload);
                 delivery.messages.push(Message { from: info[from].agent, bytes });
                 (delivery.messages.len() - 1) as u32
             });

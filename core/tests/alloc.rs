@@ -1,4 +1,4 @@
-//! Counting allocator: what the steady-state tick allocates (PAPER-independent; issue 7).
+//! A counting allocator (per thread) shows what a steady-state tick allocates: nothing.
 #![allow(unsafe_code)] // a GlobalAlloc impl is unsafe by definition
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -38,12 +38,12 @@ use chapar_core::metrics::Recorder;
 use chapar_core::scenario::Method;
 use chapar_core::world::{Action, Delivery, World};
 
-/// The world's side of a tick — sense, step (physics, collisions, radio routing, message copies
-/// into the delivery), metrics — allocates nothing once warmed up, for every method. The
-/// controllers run in the loop (they make the traffic) but are not counted: they still
-/// allocate (table decode on merge, encode per flood), as the issue notes say.
+/// A steady-state tick allocates nothing, for every method: the world's side (sense, step with
+/// physics, collisions, radio routing and the message copies into the delivery, metrics) and
+/// every controller (merging received tables, flooding its own, deciding). Counted over 500
+/// ticks after an 800-tick warm-up in which tables, buffers and neighbour lists reach their size.
 #[test]
-fn the_worlds_steady_state_tick_allocates_nothing() {
+fn a_steady_state_tick_allocates_nothing() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper/exp2-3g3b.toml");
     for m in Method::ALL {
         let sc = Arc::new(Scenario::load(std::path::Path::new(path)).expect("loads").with_overrides(None, Some(3000)));
@@ -53,13 +53,13 @@ fn the_worlds_steady_state_tick_allocates_nothing() {
         let mut sensors = Vec::new();
         let mut actions = vec![Action::default(); agents.len()];
         let mut delivery = Delivery::default();
-        let (mut world_allocs, mut messages) = (0, 0);
-        for t in 0..1200 {
+        let (mut world_allocs, mut controller_allocs, mut messages, mut merged) = (0, 0, 0, 0);
+        for t in 0..1300 {
             let a0 = allocations();
             world.sense_all(&mut sensors);
             let a1 = allocations();
             for (i, ag) in agents.iter_mut().enumerate() {
-                actions[i] = ag.step(&sensors[i], delivery.source(i).inbox());
+                ag.step_into(&sensors[i], delivery.source(i).inbox(), &mut actions[i]);
             }
             let a2 = allocations();
             world.step(&actions, &mut delivery);
@@ -67,11 +67,17 @@ fn the_worlds_steady_state_tick_allocates_nothing() {
             let a3 = allocations();
             if t >= 800 {
                 world_allocs += (a1 - a0) + (a3 - a2);
+                controller_allocs += a2 - a1;
                 messages += delivery.messages.len();
+                merged += delivery.inbox.iter().map(Vec::len).sum::<usize>();
             }
         }
-        assert!(messages > 100, "{m:?}: the radio carried traffic ({messages} messages)");
-        assert_eq!(world_allocs, 0, "{m:?}: allocations by the world in 400 steady-state ticks");
+        assert!(
+            messages > 100 && merged > messages,
+            "{m:?}: the radio carried traffic ({messages} messages, {merged} receptions)"
+        );
+        assert_eq!(world_allocs, 0, "{m:?}: allocations by the world in 500 steady-state ticks");
+        assert_eq!(controller_allocs, 0, "{m:?}: allocations by the controllers in 500 steady-state ticks");
     }
 }
 

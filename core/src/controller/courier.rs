@@ -60,7 +60,7 @@ pub struct Courier {
     p: CourierParams,
     rng: Rng,
     pub table: Table,
-    heard: super::LastHeard,
+    pub(super) heard: super::LastHeard,
     mode: Mode,
     walk: RandomWalk,
     nav: Navigator,
@@ -117,7 +117,7 @@ impl Courier {
             Mode::AtStation { .. } => [0.0; 2],
         };
         if flood && !self.table.is_empty() {
-            action.message = Some(self.table.encode());
+            action.message = Some(self.heard.encode(&self.table));
         }
         action
     }

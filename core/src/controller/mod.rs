@@ -39,27 +39,62 @@ pub struct Heard {
     pub from_station: bool,
 }
 
-/// The last table each neighbour sent us. Merging a table a second time changes nothing (PAPER
-/// M3: its missing rows were appended the first time, rows are never removed, and no row of it
-/// is newer than ours any more), so an identical payload from the same sender is skipped
-/// without decoding it. Only payloads that decoded are remembered.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// The last table each neighbour sent us, as a digest (its length and a 64-bit FNV-1a hash of
+/// its bytes). Merging a table a second time changes nothing (PAPER M3: its missing rows were
+/// appended the first time, rows are never removed, and no row of it is newer than ours any
+/// more), so a payload with the same digest from the same sender is skipped without decoding
+/// it. Only payloads that decoded are remembered. (Two different tables from one sender with
+/// the same digest would make us skip the second: a 2^-64 event, and harmless to a hostile
+/// sender, who can send garbage anyway.)
+///
+/// It also keeps the agent's radio buffers between ticks — the rows of a message being merged
+/// and the bytes of the next outgoing table — so that a steady-state tick allocates nothing.
+/// Both are empty between steps (so they never make two agents differ).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct LastHeard {
-    from: Vec<(AgentRef, Vec<u8>)>,
+    from: Vec<(AgentRef, usize, u64)>,
+    #[serde(skip)]
+    rows: Vec<crate::table::Row>,
+    #[serde(skip)]
+    spare: Vec<u8>,
+}
+
+/// FNV-1a over the bytes: cheap, deterministic, good enough to tell tables apart.
+fn digest(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
 }
 
 impl LastHeard {
+    /// `table` encoded into the spare buffer (PAPER M4's flood).
+    pub fn encode(&mut self, table: &Table) -> Vec<u8> {
+        let mut bytes = std::mem::take(&mut self.spare);
+        table.encode_into(&mut bytes);
+        bytes
+    }
+
+    /// Room for `n` senders, so that a neighbour heard for the first time costs no allocation.
+    fn reserve_senders(&mut self, n: usize) {
+        self.from.reserve(n);
+    }
+
+    /// Keep a sent message's buffer for the next flood.
+    fn recycle(&mut self, mut bytes: Vec<u8>) {
+        if bytes.capacity() > self.spare.capacity() {
+            bytes.clear();
+            self.spare = bytes;
+        }
+    }
+
     fn is_repeat(&self, from: AgentRef, bytes: &[u8]) -> bool {
-        self.from.iter().any(|(a, b)| *a == from && b.as_slice() == bytes)
+        let d = digest(bytes);
+        self.from.iter().any(|&(a, len, h)| a == from && len == bytes.len() && h == d)
     }
 
     fn remember(&mut self, from: AgentRef, bytes: &[u8]) {
-        match self.from.iter_mut().find(|(a, _)| *a == from) {
-            Some((_, b)) => {
-                b.clear();
-                b.extend_from_slice(bytes);
-            }
-            None => self.from.push((from, bytes.to_vec())),
+        let entry = (from, bytes.len(), digest(bytes));
+        match self.from.iter_mut().find(|(a, ..)| *a == from) {
+            Some(e) => *e = entry,
+            None => self.from.push(entry),
         }
     }
 }
@@ -73,15 +108,19 @@ pub fn merge_inbox(table: &mut Table, inbox: Inbox<'_>, last: &mut LastHeard, in
             heard.from_station |= m.from.role == Role::Station;
             continue;
         }
-        match crate::table::decode(m.bytes) {
-            Ok(rows) => {
+        let mut rows = std::mem::take(&mut last.rows);
+        let decoded = crate::table::decode_into(m.bytes, &mut rows);
+        let out = decoded.is_ok().then(|| table.merge(&rows));
+        rows.clear();
+        last.rows = rows;
+        match out {
+            Some(out) => {
                 last.remember(m.from, m.bytes);
-                let out = table.merge(&rows);
                 heard.added += out.added;
                 heard.replaced += out.replaced;
                 heard.from_station |= m.from.role == Role::Station;
             }
-            Err(_) => *invalid = invalid.saturating_add(1),
+            None => *invalid = invalid.saturating_add(1),
         }
     }
     heard
@@ -106,7 +145,7 @@ impl Agent {
     pub fn new(scenario: &Scenario, method: Method, agent: AgentRef) -> Self {
         let seed = scenario.framework.seed;
         let id = u64::from(agent.id);
-        match agent.role {
+        let mut a = match agent.role {
             Role::Worker => Agent::Worker(Box::new(Worker::new(
                 WorkerParams::new(scenario, method, agent.id),
                 scenario.initial_color(agent.id),
@@ -117,7 +156,9 @@ impl Agent {
                 Rng::stream(seed, stream::COURIER, id),
             ))),
             Role::Station => Agent::Station(Box::new(Station::new(agent.id, scenario.radio.flood_period_ticks))),
-        }
+        };
+        a.heard_mut().reserve_senders(scenario.agent_list(method).len());
+        a
     }
 
     pub fn step(&mut self, sensors: &Sensors, inbox: Inbox<'_>) -> Action {
@@ -125,6 +166,23 @@ impl Agent {
             Agent::Worker(w) => w.step(sensors, inbox),
             Agent::Courier(c) => c.step(sensors, inbox),
             Agent::Station(s) => s.step(sensors, inbox),
+        }
+    }
+
+    /// [`Self::step`] into `out`, giving the controller back the buffer of the message `out`
+    /// held (the last one it sent), so that flooding allocates nothing in steady state.
+    pub fn step_into(&mut self, sensors: &Sensors, inbox: Inbox<'_>, out: &mut Action) {
+        if let Some(bytes) = out.message.take() {
+            self.heard_mut().recycle(bytes);
+        }
+        *out = self.step(sensors, inbox);
+    }
+
+    fn heard_mut(&mut self) -> &mut LastHeard {
+        match self {
+            Agent::Worker(w) => &mut w.heard,
+            Agent::Courier(c) => &mut c.heard,
+            Agent::Station(s) => &mut s.heard,
         }
     }
 

@@ -14,7 +14,7 @@ pub struct Station {
     id: u16,
     flood_period_ticks: u64,
     pub table: Table,
-    heard: super::LastHeard,
+    pub(super) heard: super::LastHeard,
 }
 
 impl Station {
@@ -28,7 +28,7 @@ impl Station {
         let changed = heard.added + heard.replaced > 0;
         let periodic = super::flood_due(s.tick, self.id, self.flood_period_ticks);
         if !self.table.is_empty() && (changed || periodic) {
-            action.message = Some(self.table.encode());
+            action.message = Some(self.heard.encode(&self.table));
         }
         action
     }

@@ -96,7 +96,7 @@ pub struct Worker {
     /// The foraging color (W1), re-drawn by dynamic workers (D1).
     pub color: Color,
     pub table: Table,
-    heard: super::LastHeard,
+    pub(super) heard: super::LastHeard,
     mode: Mode,
     walk: RandomWalk,
     nav: Navigator,
@@ -187,7 +187,7 @@ impl Worker {
         action.color = Some(self.color);
         // PAPER M4: flood the table periodically, staggered by id.
         if !self.table.is_empty() && super::flood_due(s.tick, self.p.id, self.p.flood_period_ticks) {
-            action.message = Some(self.table.encode());
+            action.message = Some(self.heard.encode(&self.table));
         }
         action
     }
