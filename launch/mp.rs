@@ -143,6 +143,7 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         stop_all(&mut world, &mut []).await;
         return Err(Failure::Runtime(anyhow!("world-server did not start (said {:?})", first.trim())));
     }
+    let world_pid = world.id().map(|p| p.to_string()).unwrap_or_default();
     let mut agents: Vec<Child> = Vec::new();
     for a in launch.scenario.agent_list(launch.method) {
         let id = a.id.to_string();
@@ -155,6 +156,7 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
             Role::Station => command(&station_bin),
         };
         c.args(["--id", &id, "--scenario", &scenario, "--method", method, "--seed", &seed, "--run", run_id]);
+        c.env("CHAPAR_WORLD_PID", &world_pid);
         if launch.hostile.iter().any(|h| *h == a.to_string()) && a.role != Role::Station {
             c.arg("--hostile");
         }

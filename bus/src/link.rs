@@ -110,7 +110,9 @@ impl RunEnv {
 
     /// The run's root directory (service and node records, event sockets).
     pub fn root_of(run_id: &str) -> PathBuf {
-        PathBuf::from(format!("/tmp/chapar/{run_id}"))
+        // On tmpfs: iceoryx2 keeps a file per node and port here, and creating hundreds of
+        // them on a disk file system was a large part of a 500-agent start-up.
+        PathBuf::from(format!("/dev/shm/chapar-{run_id}"))
     }
 
     /// The prefix of every shared-memory file of the run in `/dev/shm`.
@@ -368,15 +370,7 @@ impl WorldLink {
 
     /// Has agent `i`'s process ended (gone, or a zombie its launcher has not reaped yet)?
     fn process_ended(&self, i: usize) -> bool {
-        let Some(pid) = self.pids[i] else { return false };
-        match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-            // The state follows the command name in parentheses: "123 (robot-agent) S ...".
-            Ok(stat) => stat
-                .rsplit_once(')')
-                .and_then(|(_, rest)| rest.trim_start().chars().next())
-                .is_some_and(|c| c == 'Z' || c == 'X'),
-            Err(_) => true,
-        }
+        self.pids[i].is_some_and(crate::process::pid_ended)
     }
 
     /// Wait until every agent has said hello (its ports exist and it sees our publisher).
@@ -682,9 +676,15 @@ impl AgentLink {
             if n > 0 {
                 quiet_since = Instant::now();
             } else if quiet_since.elapsed() >= WORLD_CHECK {
-                let (alive, dead, complete) = self.env.node_census();
-                let world = |names: &[String]| names.iter().any(|n| n == WORLD_NODE);
-                if world(&dead) || (complete && !world(&alive)) {
+                let gone = match crate::process::world_pid() {
+                    Some(pid) => crate::process::pid_ended(pid),
+                    None => {
+                        let (alive, dead, complete) = self.env.node_census();
+                        let world = |names: &[String]| names.iter().any(|n| n == WORLD_NODE);
+                        world(&dead) || (complete && !world(&alive))
+                    }
+                };
+                if gone {
                     return Err(BusError::WorldGone);
                 }
                 quiet_since = Instant::now();

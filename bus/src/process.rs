@@ -17,8 +17,35 @@ pub fn die_with_parent() {
 /// re-parented. The world-server checks this every tick, so that it can clean up the run
 /// before it exits when `chapar` was killed (the agents die with `chapar` by themselves).
 pub fn parent_gone() -> bool {
-    match std::env::var("CHAPAR_PARENT_PID").ok().and_then(|p| p.parse::<i32>().ok()) {
+    static PARENT: std::sync::OnceLock<Option<i32>> = std::sync::OnceLock::new();
+    // Read once: the world calls this every tick, and reading the environment allocates.
+    match *PARENT.get_or_init(|| env_pid("CHAPAR_PARENT_PID")) {
         Some(expected) => nix::unistd::getppid().as_raw() != expected,
         None => false,
+    }
+}
+
+fn env_pid(name: &str) -> Option<i32> {
+    std::env::var(name).ok().and_then(|p| p.parse::<i32>().ok())
+}
+
+/// The world-server's pid, when the launcher said it (`CHAPAR_WORLD_PID`): an agent checks
+/// that one process instead of listing every node of the run, which with hundreds of agents
+/// waiting at start-up made the listing itself the bottleneck (each of N agents reading N node
+/// records five times a second).
+pub fn world_pid() -> Option<i32> {
+    static WORLD: std::sync::OnceLock<Option<i32>> = std::sync::OnceLock::new();
+    *WORLD.get_or_init(|| env_pid("CHAPAR_WORLD_PID"))
+}
+
+/// Whether process `pid` has ended (gone, or a zombie nobody has reaped yet).
+pub fn pid_ended(pid: i32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        // The state follows the command name in parentheses: "123 (robot-agent) S ...".
+        Ok(stat) => stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.trim_start().chars().next())
+            .is_some_and(|c| c == 'Z' || c == 'X'),
+        Err(_) => true,
     }
 }

@@ -697,22 +697,54 @@ fn start_cells(
     let size = arena.size();
     let cols = (size.x / cell).floor().clamp(0.0, 4096.0) as usize;
     let rows = (size.y / cell).floor().clamp(0.0, 4096.0) as usize;
+    let centre = |c: usize, r: usize| arena.min + Vec2::new((c as f64 + 0.5) * cell, (r as f64 + 0.5) * cell);
+    // Each obstacle, spot and charger blocks the cells near it (the exact test is made only for
+    // those): linear in cells + shapes, where testing every shape at every cell was quadratic
+    // in the arena side and made each of 500 agent processes spend seconds validating.
+    let mut blocked = vec![false; rows * cols];
+    let mut block = |lo: Vec2, hi: Vec2, hit: &dyn Fn(Vec2) -> bool| {
+        let span = |a: f64, b: f64, min: f64, n: usize| -> Option<(usize, usize)> {
+            let first = ((a - clearance - min) / cell - 0.5).floor() - 1.0;
+            let last = ((b + clearance - min) / cell - 0.5).ceil() + 1.0;
+            if n == 0 || last < 0.0 || first > (n - 1) as f64 {
+                return None;
+            }
+            Some((first.max(0.0) as usize, (last as usize).min(n - 1)))
+        };
+        let (Some((c0, c1)), Some((r0, r1))) =
+            (span(lo.x, hi.x, arena.min.x, cols), span(lo.y, hi.y, arena.min.y, rows))
+        else {
+            return;
+        };
+        for r in r0..=r1 {
+            for c in c0..=c1 {
+                if !blocked[r * cols + c] && hit(centre(c, r)) {
+                    blocked[r * cols + c] = true;
+                }
+            }
+        }
+    };
+    for o in obstacles {
+        block(o.min, o.max, &|p| o.overlaps_disc(p, clearance));
+    }
+    for s in spots {
+        block(s.rect.min, s.rect.max, &|p| s.rect.overlaps_disc(p, clearance));
+    }
+    for ch in chargers {
+        let r = Vec2::repeat(ch.radius_m);
+        block(ch.center - r, ch.center + r, &|p| (ch.center - p).norm() < ch.radius_m + clearance);
+    }
     let mut out = Vec::new();
     for r in 0..rows {
         for c in 0..cols {
-            let p = arena.min + Vec2::new((c as f64 + 0.5) * cell, (r as f64 + 0.5) * cell);
+            let p = centre(c, r);
             let inside = p.x - clearance >= arena.min.x
                 && p.x + clearance <= arena.max.x
                 && p.y - clearance >= arena.min.y
                 && p.y + clearance <= arena.max.y;
-            if !inside
-                || obstacles.iter().any(|o| o.overlaps_disc(p, clearance))
-                || spots.iter().any(|s| s.rect.overlaps_disc(p, clearance))
-                || chargers.iter().any(|ch| (ch.center - p).norm() < ch.radius_m + clearance)
-            {
-                continue;
+            if inside && !blocked[r * cols + c] {
+                out.push(p);
             }
-            out.push(p);
         }
     }
     out

@@ -74,7 +74,7 @@ pub fn leftovers(run: &str) -> Vec<PathBuf> {
         .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
         .map(|e| e.path())
         .collect();
-    let root = PathBuf::from(format!("/tmp/chapar/{run}"));
+    let root = PathBuf::from(format!("/dev/shm/chapar-{run}"));
     if root.exists() {
         out.push(root);
     }

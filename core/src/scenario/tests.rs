@@ -226,3 +226,48 @@ proptest::proptest! {
         }
     }
 }
+
+/// The start lattice with every shape tested at every cell: the reference for the fast version.
+fn start_cells_by_brute_force(sc: &Scenario) -> Vec<Vec2> {
+    let cell = 2.0 * sc.robot.radius_m + START_GAP_M;
+    let clearance = sc.robot.radius_m + START_GAP_M / 2.0;
+    let size = sc.arena.size();
+    let (cols, rows) = ((size.x / cell).floor() as usize, (size.y / cell).floor() as usize);
+    let mut out = Vec::new();
+    for r in 0..rows {
+        for c in 0..cols {
+            let p = sc.arena.min + Vec2::new((c as f64 + 0.5) * cell, (r as f64 + 0.5) * cell);
+            let inside = p.x - clearance >= sc.arena.min.x
+                && p.x + clearance <= sc.arena.max.x
+                && p.y - clearance >= sc.arena.min.y
+                && p.y + clearance <= sc.arena.max.y;
+            if inside
+                && !sc.obstacles.iter().any(|o| o.overlaps_disc(p, clearance))
+                && !sc.spots.iter().any(|s| s.rect.overlaps_disc(p, clearance))
+                && !sc.chargers.iter().any(|ch| (ch.center - p).norm() < ch.radius_m + clearance)
+            {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn e7_start_cells_are_the_free_lattice_cells() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(dir).expect("paper scenarios").flatten() {
+        let sc = Scenario::load(&entry.path()).expect("loads");
+        let cells = sc.start_cells();
+        assert!(!cells.is_empty());
+        assert_eq!(cells, start_cells_by_brute_force(&sc), "{}", entry.path().display());
+        checked += 1;
+    }
+    assert!(checked >= 5);
+    // Shapes on the walls and in corners, a charger, an off-lattice arena origin.
+    let text = replaced("[arena]\nwidth_m = 3.0\nheight_m = 3.0", "[arena]\nwidth_m = 2.93\nheight_m = 3.07")
+        + "[[obstacles]]\ncenter_m = [0.05, 1.0]\nsize_m = [0.1, 0.9]\n[[obstacles]]\ncenter_m = [2.9, 3.0]\nsize_m = [0.05, 0.05]\n[[chargers]]\ncenter_m = [2.0, 0.4]\nradius_m = 0.13\n";
+    let sc = Scenario::from_toml(&text, "t.toml").expect("valid");
+    assert_eq!(sc.start_cells(), start_cells_by_brute_force(&sc));
+}
