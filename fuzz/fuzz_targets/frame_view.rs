@@ -10,7 +10,12 @@ fuzz_target!(|data: &[u8]| {
         for i in 0..v.agents().min(8) {
             let _ = v.sensors(i);
             let _ = v.alive(i);
-            let _ = v.inbox(i);
+            if let Ok(inbox) = v.inbox(i) {
+                // Messages are read from the frame when asked for: every one must be readable.
+                for m in chapar_core::world::Inbox::new(&inbox).iter() {
+                    std::hint::black_box(m.bytes.len());
+                }
+            }
         }
     }
 });
