@@ -46,7 +46,17 @@ pub fn run(args: &RenderArgs) -> Result<(), Failure> {
     if args.out.is_none() && args.gif.is_none() && args.frames.is_none() {
         return Err(Failure::Input(anyhow!("say what to draw: --out FILE, --gif FILE or --frames DIR")));
     }
+    if args.tick.is_some() && args.out.is_none() {
+        return Err(Failure::Input(anyhow!("--tick picks the tick of --out; animations take --from and --to")));
+    }
     let rec = Recording::read(&args.recording).map_err(|e| Failure::Input(e.into()))?;
+    if let Some(why) = &rec.truncated {
+        eprintln!(
+            "warning: {} ends early ({why}); drawing the {} ticks before that",
+            args.recording.display(),
+            rec.ticks.len()
+        );
+    }
     let (Some(first), Some(last)) = (rec.ticks.first(), rec.ticks.last()) else {
         return Err(Failure::Input(anyhow!("{}: the recording holds no tick", args.recording.display())));
     };

@@ -69,12 +69,15 @@ pub struct RunArgs {
     pub pace: Option<f64>,
 }
 
+/// The slowest pace a viewed run takes, in ticks per second (the world-server has the same).
+pub const MIN_PACE: f64 = 0.01;
+
 fn parse_pace(s: &str) -> Result<f64, String> {
     match s.trim() {
         "max" => Ok(f64::INFINITY),
         t => match t.parse::<f64>() {
-            Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
-            _ => Err(format!("`{t}` is not a pace (ticks per second > 0, or `max`)")),
+            Ok(v) if v >= MIN_PACE && v.is_finite() => Ok(v),
+            _ => Err(format!("`{t}` is not a pace ({MIN_PACE} or more ticks per second, or `max`)")),
         },
     }
 }
@@ -91,7 +94,11 @@ fn record_path(path: &Path, seed: u64, runs: u32) -> PathBuf {
 
 /// Fail early (exit 2) when the recording cannot be written, before any process starts.
 fn check_writable(path: &Path) -> Result<(), Failure> {
-    std::fs::File::create(path)
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(path)
         .map(drop)
         .map_err(|e| Failure::Input(anyhow!("--record {}: cannot write: {e}", path.display())))
 }

@@ -290,6 +290,13 @@ pub struct ViewArgs {
 /// `chapar view run.mcap`: replay a recording in the page until Ctrl-C.
 pub fn view(args: &ViewArgs) -> Result<(), Failure> {
     let rec = Recording::read(&args.recording).map_err(|e| Failure::Input(e.into()))?;
+    if let Some(why) = &rec.truncated {
+        eprintln!(
+            "warning: {} ends early ({why}); showing the {} ticks before that",
+            args.recording.display(),
+            rec.ticks.len()
+        );
+    }
     let hub = Hub::replay(&rec)?;
     runtime()?.block_on(async {
         let addr = serve(hub, args.port).await?;

@@ -63,12 +63,15 @@ struct Args {
     startup_timeout_s: f64,
 }
 
+/// The slowest pace there is, in ticks per second (slower would be a pause).
+const MIN_PACE: f64 = 0.01;
+
 fn parse_pace(s: &str) -> Result<f64, String> {
     match s.trim() {
         "max" => Ok(f64::INFINITY),
         t => match t.parse::<f64>() {
-            Ok(v) if v >= 0.0 => Ok(v),
-            _ => Err(format!("`{t}` is not a pace (ticks per second ≥ 0, or `max`)")),
+            Ok(v) if v == 0.0 || (v >= MIN_PACE && v.is_finite()) => Ok(v),
+            _ => Err(format!("`{t}` is not a pace (0 to pause, {MIN_PACE} to 1e9 ticks per second, or `max`)")),
         },
     }
 }
@@ -154,48 +157,66 @@ struct Opts {
     pace: Option<f64>,
 }
 
-/// Paces the lockstep loop for a viewer: sleeps to `pace` ticks per second, blocks while paused
-/// (waking for a new pace or every 200 ms to see whether chapar is still there). Pacing only
-/// inserts waits between ticks: the run's result is the same at any pace.
+/// Paces the lockstep loop for a viewer: waits to `pace` ticks per second, blocks while paused,
+/// and in both cases wakes for a new pace or every 200 ms to see whether chapar is still there
+/// (never a sleep that could outlast it). Pacing only inserts waits between ticks: the run's
+/// result is the same at any pace.
 struct Pacer {
     pace: Option<f64>,
     next: Instant,
 }
 
 impl Pacer {
-    fn wait(&mut self, control: &std::sync::mpsc::Receiver<f64>) -> Result<(), chapar_bus::BusError> {
+    /// Wait for the next tick's turn. `before_blocking` runs once if the wait is a pause (the
+    /// recorder flushes, so that a paused viewer shows the newest tick).
+    fn wait(
+        &mut self,
+        control: &std::sync::mpsc::Receiver<f64>,
+        before_blocking: &mut dyn FnMut(),
+    ) -> anyhow::Result<()> {
         use std::sync::mpsc::RecvTimeoutError;
         for p in control.try_iter() {
             self.set(p);
         }
+        let mut flushed = false;
         loop {
-            match self.pace {
-                None => return Ok(()),
-                Some(0.0) => match control.recv_timeout(Duration::from_millis(200)) {
-                    Ok(p) => self.set(p),
-                    Err(RecvTimeoutError::Timeout) if chapar_bus::process::parent_gone() => {
-                        return Err(chapar_bus::BusError::Ipc("chapar is gone".into()));
-                    }
-                    Err(RecvTimeoutError::Timeout) => {}
-                    Err(RecvTimeoutError::Disconnected) => self.set(f64::INFINITY),
-                },
-                Some(p) => {
-                    let now = Instant::now();
-                    // Never catch up on time lost while paused or slow.
-                    self.next = self.next.max(now - Duration::from_millis(100));
-                    std::thread::sleep(self.next.saturating_duration_since(now));
+            let Some(p) = self.pace else { return Ok(()) };
+            let now = Instant::now();
+            let wait = if p == 0.0 {
+                if !flushed {
+                    before_blocking();
+                    flushed = true;
+                }
+                WAKE
+            } else {
+                // Never catch up on time lost while paused or slow.
+                self.next = self.next.max(now - Duration::from_millis(100));
+                let due = self.next.saturating_duration_since(now);
+                if due.is_zero() {
                     self.next += Duration::from_secs_f64(1.0 / p);
                     return Ok(());
                 }
+                due.min(WAKE)
+            };
+            match control.recv_timeout(wait) {
+                Ok(p) => self.set(p),
+                Err(RecvTimeoutError::Timeout) if chapar_bus::process::parent_gone() => {
+                    return Err(anyhow::anyhow!("chapar is gone"));
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => self.set(f64::INFINITY),
             }
         }
     }
 
     fn set(&mut self, p: f64) {
-        self.pace = (p.is_finite()).then_some(p.max(0.0));
+        self.pace = p.is_finite().then_some(p.max(0.0));
         self.next = Instant::now();
     }
 }
+
+/// How often a paced or paused world looks for a new pace and for chapar.
+const WAKE: Duration = Duration::from_millis(200);
 
 /// Resident and proportional set size of a process, in MB (Linux `smaps_rollup`).
 fn memory_mb(pid: i32) -> Option<(f64, f64)> {
@@ -297,7 +318,11 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
         if chapar_bus::process::parent_gone() {
             return Err(anyhow::anyhow!("chapar is gone"));
         }
-        pacer.wait(&pace_rx)?;
+        pacer.wait(&pace_rx, &mut || {
+            if let Some(tap) = tap.as_mut() {
+                let _ = tap.flush();
+            }
+        })?;
         let tick_start = Instant::now();
         if tick == sc.framework.run_ticks / 2 {
             pids.borrow_mut().extend(rx.try_iter());
@@ -338,6 +363,8 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
             } else if realtime {
                 // Real time: a late agent keeps its last command (but says nothing new).
                 a.message = None;
+                a.found_spot = false;
+                a.invalid_rx = 0;
             } else {
                 *a = Action::default();
             }

@@ -214,18 +214,6 @@ impl RunEnv {
     }
 }
 
-/// Has process `pid` ended: gone, or a zombie its parent has not reaped yet?
-fn pid_ended(pid: i32) -> bool {
-    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        // The state follows the command name in parentheses: "123 (robot-agent) S ...".
-        Ok(stat) => stat
-            .rsplit_once(')')
-            .and_then(|(_, rest)| rest.trim_start().chars().next())
-            .is_some_and(|c| c == 'Z' || c == 'X'),
-        Err(_) => true,
-    }
-}
-
 /// The node name of an agent.
 pub fn node_name(agent: AgentRef) -> String {
     format!("{}-{}", agent.role, agent.id)
@@ -557,7 +545,7 @@ impl WorldLink {
         // its node's lock is released), then clean up after it.
         let start = Instant::now();
         while start.elapsed() < Duration::from_secs(5) {
-            if pid_ended(pid) {
+            if crate::process::pid_ended(pid) {
                 let _ = self.node.try_cleanup_dead_nodes();
                 return Ok(true);
             }

@@ -205,8 +205,12 @@ impl Grid {
     /// Candidates only: the caller checks the exact distance. Items come cell by cell, so a
     /// caller that needs an order sorts them.
     pub fn for_each_near(&self, p: Vec2, radius: f64, mut f: impl FnMut(u32)) {
+        let radius = radius.max(0.0);
         let (x0, y0) = self.cell_of(p - Vec2::repeat(radius));
         let (x1, y1) = self.cell_of(p + Vec2::repeat(radius));
+        if x0 > x1 || y0 > y1 {
+            return; // not a number
+        }
         for cy in y0..=y1 {
             let row = cy * self.cols;
             let (a, b) = (self.starts[row + x0] as usize, self.starts[row + x1 + 1] as usize);

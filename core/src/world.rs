@@ -285,6 +285,12 @@ pub struct World {
 
 const HASH_SEED: u64 = 0xcbf2_9ce4_8422_2325;
 
+/// The most a message buffer is given up front: a full table (256 rows) encodes to under 18 kB.
+const MESSAGE_BUFFER: usize = 20 * 1024;
+
+/// The most receptions per agent an inbox is given up front (it grows past that if needed).
+const INBOX_RESERVE: usize = 64;
+
 /// Mix one word into the running trajectory hash (a multiply-xorshift step: cheap, and any
 /// change of any bit of any pose changes the result).
 fn mix(h: u64, v: u64) -> u64 {
@@ -375,8 +381,11 @@ impl World {
             offers: Vec::with_capacity(n),
             slot_of_offer: Vec::with_capacity(n),
             // One buffer per possible message of a tick, each as large as the medium lets a
-            // payload be (larger ones are dropped as oversized): they never grow.
-            spare_bytes: (0..n).map(|_| Vec::with_capacity(sc.radio.max_payload_bytes as usize)).collect(),
+            // payload be (larger ones are dropped as oversized), up to the largest table there
+            // is: with the default cap they never grow.
+            spare_bytes: (0..n)
+                .map(|_| Vec::with_capacity((sc.radio.max_payload_bytes as usize).min(MESSAGE_BUFFER)))
+                .collect(),
         };
         let planned = scenario
             .planned_faults(method)
@@ -431,12 +440,12 @@ impl World {
     pub fn trajectory_hash(&self) -> u64 {
         self.pose_hash
     }
-    /// Events recorded since the last call.
     /// The events of the current tick not yet drained (for recordings).
     pub fn pending_events(&self) -> &[Event] {
         &self.events
     }
 
+    /// Events recorded since the last call.
     pub fn drain_events(&mut self) -> std::vec::Drain<'_, Event> {
         self.events.drain(..)
     }
@@ -710,9 +719,9 @@ impl World {
         let n = self.bodies.len();
         st.spare_bytes.extend(delivery.messages.drain(..).map(|m| m.bytes));
         // At most one message per agent per tick, and each heard at most once by each agent:
-        // sized for that once, these never grow.
+        // sized for that (inboxes up to a bound) once, these do not grow.
         delivery.messages.reserve(n);
-        delivery.inbox.resize_with(n, || Vec::with_capacity(n));
+        delivery.inbox.resize_with(n, || Vec::with_capacity(n.min(INBOX_RESERVE)));
         delivery.inbox.iter_mut().for_each(Vec::clear);
         st.nodes.clear();
         st.nodes.extend(self.bodies.iter().map(|b| Node { pos: b.pos, alive: b.alive }));

@@ -114,6 +114,7 @@ fn render_draws_a_recorded_tick_and_refuses_bad_input() {
         (vec!["/nonexistent/r.mcap", "--out", "x.png"], "/nonexistent/r.mcap"),
         (vec![rec.to_str().unwrap_or_default()], "--out FILE, --gif FILE or --frames DIR"),
         (vec![rec.to_str().unwrap_or_default(), "--from", "50", "--to", "10", "--gif", "x.gif"], "--from 50"),
+        (vec![rec.to_str().unwrap_or_default(), "--tick", "5", "--gif", "x.gif"], "--tick picks the tick of --out"),
     ] {
         let o = output(chapar().arg("render").args(&args).current_dir(dir.path()));
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
@@ -125,6 +126,10 @@ fn render_draws_a_recorded_tick_and_refuses_bad_input() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let o = output(chapar().arg("run").arg(repo(PAPER)).args(["--pace", "10"]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    for pace in ["1e-20", "0", "-3", "fast"] {
+        let o = output(chapar().arg("run").arg(repo(PAPER)).args(["--view", "--pace", pace]));
+        assert_eq!(o.status.code(), Some(2), "--pace {pace}: {}", stderr(&o));
+    }
     let o = output(chapar().arg("run").arg(repo(PAPER)).args(["--in-process", "--record", "/nonexistent/dir/r.mcap"]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--record /nonexistent/dir/r.mcap"), "{}", stderr(&o));

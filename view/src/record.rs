@@ -113,6 +113,9 @@ impl McapWriter {
             .compression(Some(mcap::Compression::Zstd))
             // Level 1: a third of the CPU of the default for a file about 10 % larger.
             .compression_level(1)
+            // Chunks of 256 kB (about 80 ticks of the paper swarm): if the world is killed, what
+            // it wrote up to its last chunk can still be read.
+            .chunk_size(Some(256 * 1024))
             .profile("")
             .library(concat!("chapar ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
@@ -287,7 +290,9 @@ impl Tap {
         Ok(())
     }
 
-    fn flush(&mut self) -> Result<(), RecordError> {
+    /// Hand the snapshots gathered so far to the thread now (a paused run does this, so that a
+    /// live viewer shows the newest tick).
+    pub fn flush(&mut self) -> Result<(), RecordError> {
         self.since = std::time::Instant::now();
         if self.batch.is_empty() {
             return Ok(());
@@ -312,11 +317,25 @@ impl Tap {
 
     /// Wait for every snapshot to be written; close the file with the run's result.
     pub fn finish(mut self, result: Option<&str>) -> Result<(), RecordError> {
+        self.close(result)
+    }
+
+    fn close(&mut self, result: Option<&str>) -> Result<(), RecordError> {
         self.flush()?;
         let (writer, last) = self.join()?;
         match writer {
             Some(w) => w.finish(result, last),
             None => Ok(()),
+        }
+    }
+}
+
+impl Drop for Tap {
+    /// A run that ends in an error still leaves a complete file of the ticks it made (without
+    /// a result); `finish` has already done this on success.
+    fn drop(&mut self) {
+        if self.thread.is_some() {
+            let _ = self.close(None);
         }
     }
 }
@@ -329,6 +348,9 @@ pub struct Recording {
     pub faults: Vec<FaultRecord>,
     /// The run's result JSON, if the run finished.
     pub result: Option<serde_json::Value>,
+    /// Why the file ends early, when it does (a world that was killed leaves no footer): the
+    /// ticks before that point are kept.
+    pub truncated: Option<String>,
 }
 
 impl Recording {
@@ -336,9 +358,17 @@ impl Recording {
         let bytes = std::fs::read(path).map_err(|e| file_error(path, e))?;
         let format = |reason: String| RecordError::Format { file: path.display().to_string(), reason };
         let stream = mcap::MessageStream::new(&bytes).map_err(|e| format(format!("not MCAP ({e})")))?;
-        let (mut scene, mut ticks, mut faults, mut result) = (None, Vec::new(), Vec::new(), None);
+        let (mut scene, mut ticks, mut faults, mut result, mut truncated) = (None, Vec::new(), Vec::new(), None, None);
         for msg in stream {
-            let msg = msg.map_err(|e| format(format!("damaged MCAP ({e})")))?;
+            let msg = match msg {
+                Ok(m) => m,
+                // A file cut short (its writer was killed): keep what came before.
+                Err(e) if scene.is_some() && !ticks.is_empty() => {
+                    truncated = Some(e.to_string());
+                    break;
+                }
+                Err(e) => return Err(format(format!("damaged MCAP ({e})"))),
+            };
             let bad = |topic: &str, e: serde_json::Error| format(format!("{topic}: {e}"));
             match msg.channel.topic.as_str() {
                 TOPIC_SCENE => {
@@ -362,7 +392,7 @@ impl Recording {
                 scene.agents.len()
             )));
         }
-        Ok(Recording { scene, ticks, faults, result })
+        Ok(Recording { scene, ticks, faults, result, truncated })
     }
 
     /// The snapshot of `tick`, if recorded.
@@ -408,6 +438,44 @@ mod tests {
         assert_eq!(rec.result, Some(serde_json::json!({"ok": true})));
         assert_eq!(rec.at(299).map(|s| s.tick), Some(299));
         assert!(rec.at(300).is_none());
+    }
+
+    fn record_run(file: &Path, ticks: u64) -> (Tap, Vec<Snapshot>) {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper/exp2-3g3b.toml");
+        let sc = Arc::new(Scenario::load(Path::new(path)).expect("paper scenario").with_overrides(None, Some(ticks)));
+        let mut sim = Simulation::new(sc, Method::Centralized);
+        let mut tap = Tap::start(&Scene::of(sim.world()), TapOutputs { record: Some(file.to_path_buf()), live: false })
+            .expect("tap");
+        let mut written = Vec::new();
+        for _ in 0..ticks {
+            let mut snap = tap.blank();
+            sim.step_with(|w, d| snap.capture(w, d));
+            written.push(snap.clone());
+            tap.send(snap).expect("sent");
+        }
+        (tap, written)
+    }
+
+    #[test]
+    fn a_run_that_stops_early_leaves_what_it_recorded() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        // Dropped without `finish` (an error ended the run): a complete file without a result.
+        let file = dir.path().join("dropped.mcap");
+        let (tap, written) = record_run(&file, 150);
+        drop(tap);
+        let rec = Recording::read(&file).expect("reads");
+        assert_eq!((rec.ticks, rec.result, rec.truncated), (written, None, None));
+        // Cut short (the world was killed mid-write): the ticks of the chunks before the cut.
+        let file = dir.path().join("full.mcap");
+        let (tap, written) = record_run(&file, 1500);
+        tap.finish(None).expect("finished");
+        let bytes = std::fs::read(&file).expect("read");
+        let cut = dir.path().join("cut.mcap");
+        std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).expect("write");
+        let rec = Recording::read(&cut).expect("the part before the cut reads");
+        assert!(rec.truncated.is_some());
+        assert!(!rec.ticks.is_empty() && rec.ticks.len() < written.len(), "{} of {}", rec.ticks.len(), written.len());
+        assert_eq!(rec.ticks[..], written[..rec.ticks.len()]);
     }
 
     #[test]
