@@ -4,12 +4,8 @@
 //! their own in steady state; what is left is iceoryx2's one allocation per loaned sample. The
 //! world and the agents run as threads of this test (each with its own iceoryx2 node), doing
 //! what `world-server` and `serve_agent` do.
-#![allow(unsafe_code)] // a GlobalAlloc impl is unsafe by definition
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::Arc;
-use std::time::Duration;
+#[path = "../../core/tests/counting/mod.rs"]
+mod counting;
 
 use chapar_bus::frame::FrameParts;
 use chapar_bus::{RunEnv, WorldLink, serve_agent};
@@ -18,33 +14,10 @@ use chapar_core::controller::Agent;
 use chapar_core::metrics::Recorder;
 use chapar_core::scenario::Method;
 use chapar_core::world::{Action, Delivery, World};
+use std::sync::Arc;
+use std::time::Duration;
 
-struct Counting;
-
-thread_local! {
-    static COUNT: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> u64 {
-    COUNT.with(Cell::get)
-}
+use counting::allocations;
 
 const WARM: u64 = 800;
 const TICKS: u64 = 1300;

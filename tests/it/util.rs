@@ -66,19 +66,7 @@ pub fn run_id(tag: &str) -> String {
 
 /// Files and directories the run left under its iceoryx2 prefix and root.
 pub fn leftovers(run: &str) -> Vec<PathBuf> {
-    let prefix = format!("chp{run}_");
-    let mut out: Vec<PathBuf> = std::fs::read_dir("/dev/shm")
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
-        .map(|e| e.path())
-        .collect();
-    let root = PathBuf::from(format!("/dev/shm/chapar-{run}"));
-    if root.exists() {
-        out.push(root);
-    }
-    out
+    chapar_bus::RunEnv::leftovers(run)
 }
 
 pub fn kill9(pid: i32) {
