@@ -69,16 +69,15 @@ pub struct RunArgs {
     pub pace: Option<f64>,
 }
 
-/// The slowest pace a viewed run takes, in ticks per second (the world-server has the same).
-pub const MIN_PACE: f64 = 0.01;
-
+/// A starting pace: as the viewer's, but not 0 (a run cannot start paused from the command line).
 fn parse_pace(s: &str) -> Result<f64, String> {
-    match s.trim() {
-        "max" => Ok(f64::INFINITY),
-        t => match t.parse::<f64>() {
-            Ok(v) if v >= MIN_PACE && v.is_finite() => Ok(v),
-            _ => Err(format!("`{t}` is not a pace ({MIN_PACE} or more ticks per second, or `max`)")),
-        },
+    match chapar_view::record::parse_pace(s)? {
+        0.0 => Err(format!(
+            "`{}` is not a pace to start at ({} or more ticks per second, or `max`)",
+            s.trim(),
+            chapar_view::record::MIN_PACE
+        )),
+        v => Ok(v),
     }
 }
 

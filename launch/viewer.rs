@@ -229,15 +229,9 @@ async fn pace(State(hub): State<Arc<Hub>>, Query(q): Query<PaceQuery>) -> Respon
     let Some(tx) = hub.pace_tx.as_ref() else {
         return (StatusCode::CONFLICT, "a replay has no world to pace").into_response();
     };
-    let value = match q.value.trim() {
-        "max" => f64::INFINITY,
-        v => match v.parse::<f64>() {
-            Ok(p) if p >= 0.0 && p.is_finite() => p,
-            _ => {
-                return (StatusCode::BAD_REQUEST, format!("`{v}` is not a pace (ticks per second ≥ 0, or max)"))
-                    .into_response();
-            }
-        },
+    let value = match chapar_view::record::parse_pace(&q.value) {
+        Ok(v) => v,
+        Err(why) => return (StatusCode::BAD_REQUEST, why).into_response(),
     };
     hub.lock().pace = Some(value);
     let _ = tx.send(value);

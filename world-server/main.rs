@@ -56,24 +56,11 @@ struct Args {
     #[arg(long)]
     live: bool,
     /// Ticks per second to pace the lockstep loop at (0: start paused); unpaced if absent.
-    #[arg(long, value_parser = parse_pace)]
+    #[arg(long, value_parser = chapar_view::record::parse_pace)]
     pace: Option<f64>,
     /// How long to wait for every agent to connect.
     #[arg(long, default_value_t = 60.0)]
     startup_timeout_s: f64,
-}
-
-/// The slowest pace there is, in ticks per second (slower would be a pause).
-const MIN_PACE: f64 = 0.01;
-
-fn parse_pace(s: &str) -> Result<f64, String> {
-    match s.trim() {
-        "max" => Ok(f64::INFINITY),
-        t => match t.parse::<f64>() {
-            Ok(v) if v == 0.0 || (v >= MIN_PACE && v.is_finite()) => Ok(v),
-            _ => Err(format!("`{t}` is not a pace (0 to pause, {MIN_PACE} to 1e9 ticks per second, or `max`)")),
-        },
-    }
 }
 
 fn main() -> ExitCode {
@@ -261,7 +248,7 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
         for line in std::io::stdin().lines().map_while(Result::ok) {
             let Some((head, value)) = line.split_once(' ') else { continue };
             let sent = if head == "pace" {
-                parse_pace(value).map_or(Ok(()), |p| pace_tx.send(p).map_err(|_| ()))
+                chapar_view::record::parse_pace(value).map_or(Ok(()), |p| pace_tx.send(p).map_err(|_| ()))
             } else if let Ok(pid) = value.trim().parse() {
                 tx.send((head.to_string(), pid)).map_err(|_| ())
             } else {

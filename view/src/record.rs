@@ -35,6 +35,21 @@ pub const TOPIC_RESULT: &str = "/chapar/result";
 pub const LIVE_SCENE: &str = "S ";
 pub const LIVE_TICK: &str = "V ";
 
+/// The slowest pace a viewed run takes, in ticks per second (slower would be a pause).
+pub const MIN_PACE: f64 = 0.01;
+
+/// A pace as the viewer, `chapar run --pace` and the world's `pace` lines write it: ticks per
+/// second (`MIN_PACE` or more), 0 to pause, or `max` (unpaced, infinite).
+pub fn parse_pace(text: &str) -> Result<f64, String> {
+    match text.trim() {
+        "max" => Ok(f64::INFINITY),
+        t => match t.parse::<f64>() {
+            Ok(v) if v == 0.0 || (v >= MIN_PACE && v.is_finite()) => Ok(v),
+            _ => Err(format!("`{t}` is not a pace (0 to pause, {MIN_PACE} or more ticks per second, or `max`)")),
+        },
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     #[error("{file}: {reason}")]
