@@ -101,9 +101,12 @@ pub struct Measures {
     pub covered: Vec<f64>,
     /// Mean tick at which the spots that were found were first found.
     pub found_tick: Vec<f64>,
-    /// Absorption among the unsuccessful workers that are still alive at the end:
-    /// absorbed / (absorbed + unabsorbed), from `robots[].outcome`.
+    /// Absorption among the unsuccessful workers that are still alive at the end: absorbed /
+    /// (absorbed + working after a return + unabsorbed), from `robots[].outcome`.
     pub absorption_survivors: Vec<f64>,
+    /// Unsuccessful workers working at any later tick, by any path, percent (not the paper's
+    /// measure: see `core/src/metrics.rs`).
+    pub eventually_working: Vec<f64>,
 }
 
 impl Measures {
@@ -119,13 +122,15 @@ impl Measures {
             push(&mut m.green_found, &["before_threshold", "green_spots_found"]);
             push(&mut m.deployed_green, &["before_threshold", "deployed_in_green"]);
             push(&mut m.absorption, &["after_threshold", "absorption_pct"]);
+            push(&mut m.eventually_working, &["after_threshold", "eventually_working_pct"]);
             push(&mut m.saturation, &["coverage", "saturation_events"]);
             push(&mut m.starved, &["coverage", "starved_spots_at_end"]);
             push(&mut m.all_found_tick, &["coverage", "all_spots_found_tick"]);
             if let Some(robots) = v.get("robots").and_then(Value::as_array) {
                 let count =
                     |o: &str| robots.iter().filter(|r| r.get("outcome").and_then(Value::as_str) == Some(o)).count();
-                let (absorbed, unabsorbed) = (count("absorbed"), count("unabsorbed"));
+                let absorbed = count("absorbed");
+                let unabsorbed = count("unabsorbed") + count("working_after_return");
                 if absorbed + unabsorbed > 0 {
                     m.absorption_survivors.push(100.0 * absorbed as f64 / (absorbed + unabsorbed) as f64);
                 }

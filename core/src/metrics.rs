@@ -1,23 +1,42 @@
-//! Metrics, computed from world events and true positions only — never by reaching into a
-//! controller (`../STYLE.md` 6). The same recorder runs in the in-process runner and in the
-//! world-server, so both produce the same result.
+//! Metrics, computed from world events only — never by reaching into a controller
+//! (`../STYLE.md` 6). Workers announce their status (and that they found a spot); the world
+//! turns each announcement into an [`Event`] with the spot the worker truly stands in. The same
+//! recorder runs in the in-process runner and in the world-server, so both produce the same
+//! result, and it can be fed hand-built event sequences (the tests below).
 //!
-//! Definitions (PAPER X1, X2 and ours):
-//! - *threshold tick*: `workers.foraging_threshold_ticks`; every worker forages from tick 0, so
-//!   its foraging energy runs out then (E6).
-//! - *successful before the threshold*: workers that announced `Working` while truly inside a
-//!   spot at a tick before the threshold (they found it themselves: nobody decides earlier).
-//! - *green spots found before the threshold*: green spots some robot announced as newly found
-//!   (M2) while standing in them, before the threshold.
-//! - *deployed in green before the threshold*: workers that announced `Working` inside a green
-//!   spot before the threshold.
-//! - *unsuccessful*: workers alive at the threshold and not successful before it; *absorbed*:
-//!   those that later announced `Working` inside a spot (through decision making, W5-W7);
+//! # Definitions
+//! *T* is the threshold tick, `workers.foraging_threshold_ticks` (PAPER E6): every worker forages
+//! from tick 0, so its foraging energy runs out then. "Before the threshold" means an event of a
+//! tick < T. A worker failed at a tick < T is not *alive at the threshold*; one failed at T or
+//! later is.
+//!
+//! Before the threshold (PAPER X1):
+//! - *successful* (Fig. 3 right): workers that found a spot by their own search: they announced
+//!   `Working` inside a spot before T, or they were surveying a newly found spot at T (PAPER M2:
+//!   the spot is already found, only its measurement is under way) and their next status was
+//!   `Working`. The second group is also counted on its own as `surveying_at_threshold`.
+//! - *green spots found* (Fig. 3 left): green spots some robot announced as newly found while
+//!   standing in them, before T.
+//! - *deployed in green* (Fig. 4 right): successful workers whose spot was green.
+//!
+//! After the threshold (PAPER X2):
+//! - *unsuccessful*: workers alive at the threshold and not successful.
+//! - *absorbed* (Fig. 4 left, the paper's "successfulness of finding spots by robots after the
+//!   threshold by applying the decision making mechanism"): unsuccessful workers that announced
+//!   `Working` inside a spot at a tick ≥ T *before their first `Returning`* at or after T — a
+//!   placement made by the decision step (W5, the chosen spot; W6, one met on the way; W7, a
+//!   later decision after a failed one), not by a new search after W7's return to the nest.
 //!   *absorption %* = 100 x absorbed / unsuccessful (null when nobody was unsuccessful).
+//! - *eventually working*: unsuccessful workers that announced `Working` inside a spot at any
+//!   tick ≥ T, by any path (a return, a recharge and a new search included); this was the
+//!   project's absorption before the paper's definition was adopted, kept under its own name.
+//!
+//! Coverage (PAPER W8, ours):
 //! - *saturation events*: a worker starting work in a spot that already holds its capacity.
 //! - *starved spots at end*: spots with fewer working robots than their capacity at the end;
 //!   *uncovered*: spots with none.
-//! - *idle robot-ticks*: ticks after the threshold in which a live worker was not working.
+//! - *idle robot-ticks*: per tick ≥ T, the live workers not working at the end of that tick.
+//! - *all spots found tick*: the tick by which every spot had been announced as found.
 
 use serde::{Deserialize, Serialize};
 
@@ -25,18 +44,28 @@ use crate::radio::RadioCounters;
 use crate::scenario::{AgentRef, Color, Method, Role, Scenario};
 use crate::world::{Event, Status, World};
 
+/// What became of a worker (see the definitions above).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
+    /// Successful: found a spot by its own search before the threshold.
     FoundBeforeThreshold,
+    /// Unsuccessful at the threshold, then placed by decision making (PAPER X2).
     Absorbed,
+    /// Unsuccessful, not placed by decision making, but working later after a return.
+    WorkingAfterReturn,
+    /// Unsuccessful and never working after the threshold.
     Unabsorbed,
+    /// Not alive at the end of the run.
     Failed,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BeforeThreshold {
     pub successful: u32,
+    /// Of `successful`: surveying a newly found spot at the threshold, then working in it.
+    #[serde(default)]
+    pub surveying_at_threshold: u32,
     pub green_spots_found: u32,
     pub deployed_in_green: u32,
 }
@@ -44,8 +73,14 @@ pub struct BeforeThreshold {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AfterThreshold {
     pub unsuccessful: u32,
+    /// Placed by decision making, before the first return (PAPER X2).
     pub absorbed: u32,
     pub absorption_pct: Option<f64>,
+    /// Working at any later tick, by any path.
+    #[serde(default)]
+    pub eventually_working: u32,
+    #[serde(default)]
+    pub eventually_working_pct: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -182,18 +217,39 @@ pub struct RunResult {
     pub perf: Perf,
 }
 
-/// Watches world events and keeps the tallies.
+/// Per worker, what the recorder has seen of it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct WorkerLog {
+    /// Found a spot by its own search (see the definitions).
+    successful: bool,
+    /// Of those: surveying at the threshold, then working.
+    by_survey: bool,
+    /// Surveying at the threshold, and no other status since.
+    surveying_at_threshold: bool,
+    green: bool,
+    /// Announced `Returning` at a tick ≥ T.
+    returned_after: bool,
+    /// Working at a tick ≥ T before the first return after T.
+    absorbed: bool,
+    /// Working at a tick ≥ T.
+    worked_after: bool,
+    alive_at_threshold: bool,
+}
+
+/// Watches world events and keeps the tallies. Purely event-driven: an agent's status is the
+/// last one it announced (an agent starts as the world starts it: robots foraging, stations
+/// relaying), and it is alive until its `Failed` event.
 #[derive(Debug, Clone)]
 pub struct Recorder {
     threshold: u64,
     agents: Vec<AgentRef>,
+    status: Vec<Status>,
+    alive: Vec<bool>,
     /// Per agent: the spot it is working in, if any.
     working_in: Vec<Option<u16>>,
-    success_before: Vec<bool>,
-    green_before: Vec<bool>,
-    worked_after: Vec<bool>,
-    alive_at_threshold: Vec<bool>,
-    failed: Vec<bool>,
+    log: Vec<WorkerLog>,
+    /// Whether the state at the threshold has been taken.
+    crossed: bool,
     first_found: Vec<Option<u64>>,
     working_count: Vec<u16>,
     max_deployed: Vec<u16>,
@@ -209,22 +265,31 @@ pub struct Recorder {
 impl Recorder {
     pub fn new(world: &World) -> Self {
         let sc = world.scenario();
-        let n = world.agents().len();
-        let spots = sc.spots.len();
+        let spots: Vec<(u16, Color)> = sc.spots.iter().map(|s| (Scenario::capacity(s.rect.area()), s.color)).collect();
+        let agents: Vec<AgentRef> = world.agents().iter().map(|a| a.agent).collect();
+        Self::with(sc.workers.foraging_threshold_ticks, &agents, &spots)
+    }
+
+    /// A recorder for these agents (in the world's index order) and spots (capacity, color),
+    /// with threshold tick `threshold`.
+    pub fn with(threshold: u64, agents: &[AgentRef], spots: &[(u16, Color)]) -> Self {
+        let n = agents.len();
         Recorder {
-            threshold: sc.workers.foraging_threshold_ticks,
-            agents: world.agents().iter().map(|a| a.agent).collect(),
+            threshold,
+            agents: agents.to_vec(),
+            status: agents
+                .iter()
+                .map(|a| if a.role == Role::Station { Status::Relaying } else { Status::Foraging })
+                .collect(),
+            alive: vec![true; n],
             working_in: vec![None; n],
-            success_before: vec![false; n],
-            green_before: vec![false; n],
-            worked_after: vec![false; n],
-            alive_at_threshold: vec![true; n],
-            failed: vec![false; n],
-            first_found: vec![None; spots],
-            working_count: vec![0; spots],
-            max_deployed: vec![0; spots],
-            capacity: sc.spots.iter().map(|s| Scenario::capacity(s.rect.area())).collect(),
-            color: sc.spots.iter().map(|s| s.color).collect(),
+            log: vec![WorkerLog { alive_at_threshold: true, ..WorkerLog::default() }; n],
+            crossed: false,
+            first_found: vec![None; spots.len()],
+            working_count: vec![0; spots.len()],
+            max_deployed: vec![0; spots.len()],
+            capacity: spots.iter().map(|s| s.0).collect(),
+            color: spots.iter().map(|s| s.1).collect(),
             saturation_events: 0,
             idle_robot_ticks: 0,
             faults: Vec::new(),
@@ -232,15 +297,47 @@ impl Recorder {
         }
     }
 
+    /// The state at the threshold: who is surveying a newly found spot as the foraging energy
+    /// runs out.
+    fn cross_threshold(&mut self) {
+        if self.crossed {
+            return;
+        }
+        self.crossed = true;
+        for a in 0..self.agents.len() {
+            let l = &mut self.log[a];
+            l.surveying_at_threshold = self.agents[a].role == Role::Worker
+                && self.alive[a]
+                && !l.successful
+                && self.status[a] == Status::Surveying;
+        }
+    }
+
     pub fn observe(&mut self, e: &Event) {
+        let tick = match *e {
+            Event::Status { tick, .. }
+            | Event::Found { tick, .. }
+            | Event::Collision { tick, .. }
+            | Event::Failed { tick, .. } => tick,
+        };
+        if tick >= self.threshold {
+            self.cross_threshold();
+        }
         match *e {
             Event::Status { tick, agent, status, spot } => {
                 let a = agent as usize;
+                self.status[a] = status;
                 if self.agents[a].role != Role::Worker {
                     return;
                 }
                 if let Some(old) = self.working_in[a].take() {
                     self.working_count[usize::from(old)] -= 1;
+                }
+                let after = tick >= self.threshold;
+                let log = &mut self.log[a];
+                let by_survey = std::mem::take(&mut log.surveying_at_threshold);
+                if after && status == Status::Returning {
+                    log.returned_after = true;
                 }
                 if status == Status::Working
                     && let Some(s) = spot
@@ -252,11 +349,13 @@ impl Recorder {
                     self.working_count[si] += 1;
                     self.max_deployed[si] = self.max_deployed[si].max(self.working_count[si]);
                     self.working_in[a] = Some(s);
-                    if tick < self.threshold {
-                        self.success_before[a] = true;
-                        self.green_before[a] |= self.color[si] == Color::Green;
-                    } else if !self.failed[a] {
-                        self.worked_after[a] = true;
+                    if !after || (by_survey && !log.successful) {
+                        log.by_survey |= after;
+                        log.successful = true;
+                        log.green |= self.color[si] == Color::Green;
+                    } else if !log.successful && self.alive[a] {
+                        log.worked_after = true;
+                        log.absorbed |= !log.returned_after;
                     }
                 }
             }
@@ -269,9 +368,9 @@ impl Recorder {
             Event::Collision { .. } => {}
             Event::Failed { tick, agent, planned } => {
                 let a = agent as usize;
-                self.failed[a] = true;
+                self.alive[a] = false;
                 if tick < self.threshold {
-                    self.alive_at_threshold[a] = false;
+                    self.log[a].alive_at_threshold = false;
                 }
                 self.faults.push(FaultRecord {
                     tick,
@@ -283,11 +382,14 @@ impl Recorder {
         }
     }
 
-    /// Account the tick that has just been stepped (`tick` is its number).
-    pub fn end_tick(&mut self, tick: u64, world: &World) {
+    /// Account the tick that has just been stepped (`tick` is its number), after its events.
+    pub fn end_tick(&mut self, tick: u64) {
+        if tick + 1 >= self.threshold {
+            self.cross_threshold();
+        }
         if tick >= self.threshold {
-            for (a, b) in world.bodies().iter().enumerate() {
-                if self.agents[a].role == Role::Worker && b.alive && b.status != Status::Working {
+            for a in 0..self.agents.len() {
+                if self.agents[a].role == Role::Worker && self.alive[a] && self.status[a] != Status::Working {
                     self.idle_robot_ticks += 1;
                 }
             }
@@ -304,62 +406,113 @@ impl Recorder {
         }
         events.clear();
         self.scratch = events;
-        self.end_tick(tick, world);
+        self.end_tick(tick);
     }
 
-    pub fn finish(&self, world: &World, method: Method) -> RunResult {
-        let sc = world.scenario();
-        let workers: Vec<usize> = (0..self.agents.len()).filter(|&a| self.agents[a].role == Role::Worker).collect();
-        let successful = workers.iter().filter(|&&a| self.success_before[a]).count() as u32;
-        let unsuccessful: Vec<usize> =
-            workers.iter().copied().filter(|&a| self.alive_at_threshold[a] && !self.success_before[a]).collect();
-        let absorbed = unsuccessful.iter().filter(|&&a| self.worked_after[a]).count() as u32;
-        let green_spots_found = (0..self.first_found.len())
-            .filter(|&s| self.color[s] == Color::Green && self.first_found[s].is_some_and(|t| t < self.threshold))
-            .count() as u32;
-        let bodies = world.bodies();
-        let robots = (0..self.agents.len())
-            .filter(|&a| self.agents[a].role != Role::Station)
+    /// Each worker's outcome, in the world's index order (None for couriers and stations).
+    pub fn outcomes(&self) -> Vec<Option<Outcome>> {
+        (0..self.agents.len())
             .map(|a| {
-                let agent = self.agents[a];
-                let is_worker = agent.role == Role::Worker;
-                let alive = bodies[a].alive;
-                let outcome = is_worker.then(|| {
-                    if !alive {
+                let l = &self.log[a];
+                (self.agents[a].role == Role::Worker).then(|| {
+                    if !self.alive[a] {
                         Outcome::Failed
-                    } else if self.success_before[a] {
+                    } else if l.successful {
                         Outcome::FoundBeforeThreshold
-                    } else if self.worked_after[a] {
+                    } else if l.absorbed {
                         Outcome::Absorbed
+                    } else if l.worked_after {
+                        Outcome::WorkingAfterReturn
                     } else {
                         Outcome::Unabsorbed
                     }
-                });
-                RobotResult {
-                    id: agent.id,
-                    role: agent.role,
-                    initial_color: is_worker.then(|| sc.initial_color(agent.id)),
-                    outcome,
-                    spot: self.working_in[a],
-                    alive,
-                }
+                })
             })
-            .collect();
-        let spots: Vec<SpotResult> = sc
-            .spots
-            .iter()
-            .enumerate()
-            .map(|(i, s)| SpotResult {
-                id: s.id,
-                color: s.color,
+            .collect()
+    }
+
+    /// The tallies before and after the threshold.
+    pub fn threshold_counts(&self) -> (BeforeThreshold, AfterThreshold) {
+        let workers = || (0..self.agents.len()).filter(|&a| self.agents[a].role == Role::Worker);
+        let count = |f: &dyn Fn(&WorkerLog) -> bool| workers().filter(|&a| f(&self.log[a])).count() as u32;
+        let unsuccessful = count(&|l| l.alive_at_threshold && !l.successful);
+        let absorbed = count(&|l| l.alive_at_threshold && !l.successful && l.absorbed);
+        let eventually = count(&|l| l.alive_at_threshold && !l.successful && l.worked_after);
+        let pct = |k: u32| (unsuccessful > 0).then(|| 100.0 * f64::from(k) / f64::from(unsuccessful));
+        let green_spots_found = (0..self.first_found.len())
+            .filter(|&s| self.color[s] == Color::Green && self.first_found[s].is_some_and(|t| t < self.threshold))
+            .count() as u32;
+        (
+            BeforeThreshold {
+                successful: count(&|l| l.successful),
+                surveying_at_threshold: count(&|l| l.by_survey),
+                green_spots_found,
+                deployed_in_green: count(&|l| l.successful && l.green),
+            },
+            AfterThreshold {
+                unsuccessful,
+                absorbed,
+                absorption_pct: pct(absorbed),
+                eventually_working: eventually,
+                eventually_working_pct: pct(eventually),
+            },
+        )
+    }
+
+    /// Per spot (ids are the spots' 0-based order, as in the scenario).
+    pub fn spot_results(&self) -> Vec<SpotResult> {
+        (0..self.capacity.len())
+            .map(|i| SpotResult {
+                id: i as u16,
+                color: self.color[i],
                 capacity: self.capacity[i],
                 deployed_at_end: self.working_count[i],
                 max_deployed: self.max_deployed[i],
                 first_found_tick: self.first_found[i],
             })
-            .collect();
+            .collect()
+    }
+
+    /// Coverage from the spots' results.
+    pub fn coverage(&self, spots: &[SpotResult]) -> Coverage {
         let all_found = self.first_found.iter().try_fold(0u64, |m, f| f.map(|t| m.max(t)));
+        Coverage {
+            saturation_events: self.saturation_events,
+            starved_spots_at_end: spots.iter().filter(|s| s.deployed_at_end < s.capacity).count() as u32,
+            uncovered_spots_at_end: spots.iter().filter(|s| s.deployed_at_end == 0).count() as u32,
+            idle_robot_ticks: self.idle_robot_ticks,
+            all_spots_found_tick: if spots.is_empty() { None } else { all_found },
+        }
+    }
+
+    /// The failures seen, in order.
+    pub fn faults(&self) -> &[FaultRecord] {
+        &self.faults
+    }
+
+    pub fn finish(&self, world: &World, method: Method) -> RunResult {
+        let sc = world.scenario();
+        let (before_threshold, after_threshold) = self.threshold_counts();
+        let outcomes = self.outcomes();
+        let robots = (0..self.agents.len())
+            .filter(|&a| self.agents[a].role != Role::Station)
+            .map(|a| {
+                let agent = self.agents[a];
+                let is_worker = agent.role == Role::Worker;
+                RobotResult {
+                    id: agent.id,
+                    role: agent.role,
+                    initial_color: is_worker.then(|| sc.initial_color(agent.id)),
+                    outcome: outcomes[a],
+                    spot: self.working_in[a],
+                    alive: self.alive[a],
+                }
+            })
+            .collect();
+        let spots = self.spot_results();
+        let coverage = self.coverage(&spots);
         let counters = world.counters();
+        let bodies = world.bodies();
         RunResult {
             scenario: sc.name.clone(),
             method,
@@ -367,24 +520,9 @@ impl Recorder {
             mode: String::new(),
             ticks: world.tick(),
             threshold_tick: self.threshold,
-            before_threshold: BeforeThreshold {
-                successful,
-                green_spots_found,
-                deployed_in_green: workers.iter().filter(|&&a| self.green_before[a]).count() as u32,
-            },
-            after_threshold: AfterThreshold {
-                unsuccessful: unsuccessful.len() as u32,
-                absorbed,
-                absorption_pct: (!unsuccessful.is_empty())
-                    .then(|| 100.0 * f64::from(absorbed) / unsuccessful.len() as f64),
-            },
-            coverage: Coverage {
-                saturation_events: self.saturation_events,
-                starved_spots_at_end: spots.iter().filter(|s| s.deployed_at_end < s.capacity).count() as u32,
-                uncovered_spots_at_end: spots.iter().filter(|s| s.deployed_at_end == 0).count() as u32,
-                idle_robot_ticks: self.idle_robot_ticks,
-                all_spots_found_tick: if spots.is_empty() { None } else { all_found },
-            },
+            before_threshold,
+            after_threshold,
+            coverage,
             spots,
             robots,
             energy: Energy {
@@ -400,3 +538,6 @@ impl Recorder {
         }
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -308,6 +308,27 @@ fn d1_dynamic_workers_redraw_every_period_static_ones_never() {
 }
 
 #[test]
+fn d1_the_redraw_is_not_skipped_while_surveying() {
+    // The 100th foraging iteration falls while the worker measures a spot it has just found:
+    // measuring is foraging (E6), and the re-draw happens then.
+    let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 1\nforaging_threshold_ticks = 1000"));
+    let all_black = table_of(&[black(0.5, 0.5, 0, 0), black(2.5, 0.5, 0, 0)]);
+    for (method, expect) in [(Method::Dynamic, Color::Black), (Method::Static, Color::Green)] {
+        let mut w = Worker::new(worker_params(&sc, method), Color::Green, Rng::stream(1, 2, 3));
+        w.table = all_black.clone();
+        for t in 0..95 {
+            w.step(&sensors(t, [2.0, 2.5]), Inbox::EMPTY);
+        }
+        // A new black spot under the robot from tick 95 on: it surveys (M2).
+        for t in 95..100 {
+            w.step(&Sensors { ground: Some(Color::Black), ..sensors(t, [2.0, 2.5]) }, Inbox::EMPTY);
+            assert_eq!(w.status(), Status::Surveying, "{method} at tick {t}");
+        }
+        assert_eq!(w.color, expect, "{method}: after 100 foraging iterations, one of them surveying");
+    }
+}
+
+#[test]
 fn m4_workers_flood_their_table_periodically() {
     let sc = scenario(ONE_SPOT);
     let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));

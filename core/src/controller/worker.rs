@@ -202,11 +202,7 @@ impl Worker {
         }
         match self.mode.clone() {
             Mode::Foraging => {
-                self.foraging_ticks += 1;
-                // PAPER D1: re-draw the color from the table's ratios every period.
-                if self.p.dynamic && self.foraging_ticks.is_multiple_of(self.p.redraw_period_ticks) {
-                    self.color = redraw(&self.table, self.color, &mut self.rng);
-                }
+                self.forage_tick();
                 if let Some(c) = entered
                     && let Some(w) = self.on_spot(s, c, None)
                 {
@@ -219,7 +215,7 @@ impl Worker {
             }
             Mode::Surveying { mut survey, travelling_to } => {
                 if travelling_to.is_none() {
-                    self.foraging_ticks += 1;
+                    self.forage_tick();
                 }
                 match survey.step(s, &self.p.drive) {
                     SurveyStep::Drive(w) => {
@@ -309,6 +305,16 @@ impl Worker {
                 }
                 [0.0; 2]
             }
+        }
+    }
+
+    /// One tick of foraging energy spent (PAPER E6), surveying a found spot included; dynamic
+    /// workers re-draw their color from the table's ratios every period (PAPER D1), whatever
+    /// they are doing when the mark falls.
+    fn forage_tick(&mut self) {
+        self.foraging_ticks += 1;
+        if self.p.dynamic && self.foraging_ticks.is_multiple_of(self.p.redraw_period_ticks) {
+            self.color = redraw(&self.table, self.color, &mut self.rng);
         }
     }
 

@@ -1,0 +1,269 @@
+//! Every counter of the recorder, on hand-built event sequences: no world, no controller, just
+//! what the world would report.
+
+use super::*;
+
+/// Threshold tick of these tests.
+const T: u64 = 10;
+
+/// Workers 1-3 (indices 0-2), courier 1 (index 3); spot 0 green, spot 1 black, both of
+/// capacity 3.
+fn recorder() -> Recorder {
+    let w = |id| AgentRef { role: Role::Worker, id };
+    let agents = [w(1), w(2), w(3), AgentRef { role: Role::Courier, id: 1 }];
+    Recorder::with(T, &agents, &[(3, Color::Green), (3, Color::Black)])
+}
+
+fn status(tick: u64, agent: u32, status: Status, spot: Option<u16>) -> Event {
+    Event::Status { tick, agent, status, spot }
+}
+
+fn work(tick: u64, agent: u32, spot: u16) -> Event {
+    status(tick, agent, Status::Working, Some(spot))
+}
+
+fn feed(r: &mut Recorder, events: &[Event]) {
+    for e in events {
+        r.observe(e);
+    }
+}
+
+/// Feed events tick by tick, calling `end_tick` for every tick up to `last` inclusive.
+fn feed_ticks(r: &mut Recorder, events: &[Event], last: u64) {
+    let tick_of = |e: &Event| match *e {
+        Event::Status { tick, .. }
+        | Event::Found { tick, .. }
+        | Event::Collision { tick, .. }
+        | Event::Failed { tick, .. } => tick,
+    };
+    for t in 0..=last {
+        for e in events.iter().filter(|e| tick_of(e) == t) {
+            r.observe(e);
+        }
+        r.end_tick(t);
+    }
+}
+
+#[test]
+fn x1_working_before_the_threshold_is_successful_at_it_is_not() {
+    let mut r = recorder();
+    feed(&mut r, &[work(T - 1, 0, 0), work(T, 1, 0)]);
+    let (before, after) = r.threshold_counts();
+    assert_eq!(before.successful, 1);
+    assert_eq!(before.deployed_in_green, 1);
+    // Worker 2 started at T: unsuccessful (as is worker 3), then placed.
+    assert_eq!(after.unsuccessful, 2);
+    assert_eq!(r.outcomes()[0], Some(Outcome::FoundBeforeThreshold));
+}
+
+#[test]
+fn x1_deployed_in_green_counts_green_spots_only() {
+    let mut r = recorder();
+    feed(&mut r, &[work(1, 0, 0), work(2, 1, 1), work(3, 2, 0)]);
+    let (before, _) = r.threshold_counts();
+    assert_eq!((before.successful, before.deployed_in_green), (3, 2));
+}
+
+#[test]
+fn x1_green_spots_found_before_the_threshold_only() {
+    let mut r = recorder();
+    feed(
+        &mut r,
+        &[
+            Event::Found { tick: T - 1, agent: 0, spot: 0 },
+            Event::Found { tick: 2, agent: 1, spot: 1 }, // black
+        ],
+    );
+    assert_eq!(r.threshold_counts().0.green_spots_found, 1);
+    let mut late = recorder();
+    feed(&mut late, &[Event::Found { tick: T, agent: 0, spot: 0 }]);
+    assert_eq!(late.threshold_counts().0.green_spots_found, 0);
+    // Only the first announcement sets the tick.
+    feed(&mut late, &[Event::Found { tick: T + 5, agent: 1, spot: 0 }]);
+    assert_eq!(late.spot_results()[0].first_found_tick, Some(T));
+}
+
+#[test]
+fn x2_placed_by_the_decision_is_absorbed() {
+    let mut r = recorder();
+    feed(
+        &mut r,
+        &[
+            // Worker 1: decides at the threshold, walks there, works (W5).
+            status(T - 1, 0, Status::Travelling, None),
+            work(T + 20, 0, 0),
+            // Worker 2: its first choice filled (W7), waits, decides again, works.
+            status(T - 1, 1, Status::Travelling, None),
+            status(T + 5, 1, Status::Foraging, None),
+            status(T + 9, 1, Status::Travelling, None),
+            work(T + 30, 1, 1),
+        ],
+    );
+    let (_, after) = r.threshold_counts();
+    assert_eq!(after.unsuccessful, 3);
+    assert_eq!(after.absorbed, 2);
+    assert_eq!(after.eventually_working, 2);
+    assert_eq!(after.absorption_pct, Some(200.0 / 3.0));
+    assert_eq!(r.outcomes()[..3], [Some(Outcome::Absorbed), Some(Outcome::Absorbed), Some(Outcome::Unabsorbed)]);
+    assert_eq!(r.outcomes()[3], None, "couriers have no outcome");
+}
+
+#[test]
+fn x2_working_after_a_return_is_not_absorbed_but_eventually_working() {
+    let mut r = recorder();
+    feed(
+        &mut r,
+        &[
+            status(T - 1, 0, Status::Travelling, None),
+            // W7: attempts spent, back to the nest, recharge, a new search finds a spot.
+            status(T + 40, 0, Status::Returning, None),
+            status(T + 90, 0, Status::Charging, None),
+            status(T + 140, 0, Status::Foraging, None),
+            work(T + 200, 0, 0),
+        ],
+    );
+    let (_, after) = r.threshold_counts();
+    assert_eq!((after.unsuccessful, after.absorbed, after.eventually_working), (3, 0, 1));
+    assert_eq!(after.absorption_pct, Some(0.0));
+    assert_eq!(after.eventually_working_pct, Some(100.0 / 3.0));
+    assert_eq!(r.outcomes()[0], Some(Outcome::WorkingAfterReturn));
+}
+
+#[test]
+fn x2_a_return_before_the_threshold_does_not_end_the_decision_phase() {
+    // A worker that went home before T (a low battery) and decides after it is still placed
+    // by decision making; only a return at or after T ends that phase.
+    let mut r = recorder();
+    feed(&mut r, &[status(3, 0, Status::Returning, None), status(T, 0, Status::Travelling, None), work(T + 4, 0, 0)]);
+    assert_eq!(r.threshold_counts().1.absorbed, 1);
+}
+
+#[test]
+fn x2_surveying_at_the_threshold_then_working_found_it_by_its_own_search() {
+    let mut r = recorder();
+    feed(
+        &mut r,
+        &[
+            // Worker 1 entered a new spot before T and finishes measuring it after T (M2).
+            status(T - 3, 0, Status::Surveying, Some(0)),
+            work(T + 2, 0, 0),
+            // Worker 2's survey was of the other color: it forages on, then decides.
+            status(T - 2, 1, Status::Surveying, Some(1)),
+            status(T + 1, 1, Status::Foraging, None),
+            status(T + 2, 1, Status::Travelling, None),
+            work(T + 9, 1, 0),
+            // Worker 3 starts a survey after T while deciding (W6 on the way): absorbed.
+            status(T - 1, 2, Status::Travelling, None),
+            status(T + 3, 2, Status::Surveying, Some(1)),
+            work(T + 8, 2, 1),
+        ],
+    );
+    let (before, after) = r.threshold_counts();
+    assert_eq!((before.successful, before.surveying_at_threshold, before.deployed_in_green), (1, 1, 1));
+    assert_eq!((after.unsuccessful, after.absorbed), (2, 2));
+    assert_eq!(r.outcomes()[0], Some(Outcome::FoundBeforeThreshold));
+}
+
+#[test]
+fn x2_the_survey_rule_needs_the_next_status_to_be_working() {
+    // Surveying at T, then something else, then working: a decision placed it.
+    let mut r = recorder();
+    feed(
+        &mut r,
+        &[status(T - 3, 0, Status::Surveying, Some(0)), status(T + 1, 0, Status::Travelling, None), work(T + 6, 0, 0)],
+    );
+    let (before, after) = r.threshold_counts();
+    assert_eq!((before.successful, after.absorbed), (0, 1));
+    // And the state at the threshold is taken at end_tick(T - 1) as well as at the first event
+    // of T: a survey that started and stopped before T does not count.
+    let mut r = recorder();
+    feed_ticks(
+        &mut r,
+        &[status(2, 0, Status::Surveying, Some(0)), status(5, 0, Status::Foraging, None), work(T + 1, 0, 0)],
+        T + 1,
+    );
+    assert_eq!(r.threshold_counts().0.successful, 0);
+}
+
+#[test]
+fn x2_a_failure_before_the_threshold_is_not_unsuccessful_one_at_it_is() {
+    let mut r = recorder();
+    feed(
+        &mut r,
+        &[Event::Failed { tick: T - 1, agent: 0, planned: true }, Event::Failed { tick: T, agent: 1, planned: false }],
+    );
+    let (_, after) = r.threshold_counts();
+    // Worker 1 is not counted; workers 2 (failed at T, alive at the threshold) and 3 are.
+    assert_eq!(after.unsuccessful, 2);
+    assert_eq!(after.absorbed, 0);
+    assert_eq!(r.outcomes()[..2], [Some(Outcome::Failed), Some(Outcome::Failed)]);
+    let f = r.faults();
+    assert_eq!(f.len(), 2);
+    assert_eq!((f[0].tick, f[0].target.as_str(), f[0].planned), (T - 1, "worker:1", true));
+    assert_eq!((f[1].tick, f[1].target.as_str(), f[1].planned), (T, "worker:2", false));
+}
+
+#[test]
+fn x2_nobody_unsuccessful_gives_no_percentage() {
+    let mut r = recorder();
+    feed(&mut r, &[work(1, 0, 0), work(1, 1, 0), work(1, 2, 1)]);
+    let (_, after) = r.threshold_counts();
+    assert_eq!(after.unsuccessful, 0);
+    assert_eq!((after.absorption_pct, after.eventually_working_pct), (None, None));
+}
+
+#[test]
+fn w8_saturation_is_a_start_in_a_spot_already_at_capacity() {
+    let mut r = recorder();
+    let courier = |t| status(t, 3, Status::Relaying, None);
+    feed(&mut r, &[work(1, 0, 0), work(2, 1, 0), courier(2), work(3, 2, 0)]);
+    assert_eq!(r.coverage(&r.spot_results()).saturation_events, 0, "three in a spot of three is full, not over");
+    // A fourth worker would be: give the recorder one more worker to try it.
+    let w = |id| AgentRef { role: Role::Worker, id };
+    let mut r = Recorder::with(T, &[w(1), w(2), w(3), w(4)], &[(3, Color::Green)]);
+    feed(&mut r, &[work(1, 0, 0), work(1, 1, 0), work(1, 2, 0), work(1, 3, 0)]);
+    let spots = r.spot_results();
+    assert_eq!(r.coverage(&spots).saturation_events, 1);
+    assert_eq!((spots[0].deployed_at_end, spots[0].max_deployed), (4, 4));
+    // One leaves (three remain, a full spot) and comes back: a new saturation.
+    feed(&mut r, &[status(5, 0, Status::Returning, None), work(6, 0, 0)]);
+    assert_eq!(r.coverage(&r.spot_results()).saturation_events, 2);
+}
+
+#[test]
+fn w8_coverage_counts_starved_and_uncovered_spots_and_the_tick_all_were_found() {
+    let mut r = recorder();
+    feed(&mut r, &[work(1, 0, 0), work(2, 1, 0), Event::Found { tick: 4, agent: 0, spot: 0 }]);
+    let spots = r.spot_results();
+    let c = r.coverage(&spots);
+    assert_eq!((c.starved_spots_at_end, c.uncovered_spots_at_end), (2, 1));
+    assert_eq!(c.all_spots_found_tick, None, "spot 1 was never found");
+    feed(&mut r, &[work(3, 2, 0), Event::Found { tick: 30, agent: 2, spot: 1 }]);
+    let spots = r.spot_results();
+    let c = r.coverage(&spots);
+    assert_eq!((c.starved_spots_at_end, c.uncovered_spots_at_end), (1, 1));
+    assert_eq!(c.all_spots_found_tick, Some(30));
+    // Leaving a spot lowers its count; its maximum stays.
+    feed(&mut r, &[status(40, 1, Status::Returning, None)]);
+    let s = &r.spot_results()[0];
+    assert_eq!((s.deployed_at_end, s.max_deployed), (2, 3));
+}
+
+#[test]
+fn w8_idle_robot_ticks_count_live_workers_not_working_from_the_threshold_on() {
+    let mut r = recorder();
+    feed_ticks(
+        &mut r,
+        &[
+            work(T - 2, 0, 0),
+            // Worker 2 fails at T + 1: idle at T, not counted after its failure.
+            Event::Failed { tick: T + 1, agent: 1, planned: true },
+            // Worker 3 works from T + 2 on.
+            work(T + 2, 2, 1),
+        ],
+        T + 4,
+    );
+    // Tick T: workers 2 and 3 idle (2); T + 1: worker 3 (1); T + 2 .. T + 4: nobody.
+    // The courier never counts; ticks before T never count.
+    assert_eq!(r.coverage(&r.spot_results()).idle_robot_ticks, 3);
+}
