@@ -36,6 +36,10 @@
 //! - *starved spots at end*: spots with fewer working robots than their capacity at the end;
 //!   *uncovered*: spots with none.
 //! - *idle robot-ticks*: per tick ≥ T, the live workers not working at the end of that tick.
+//! - *mean fill after the threshold*: per tick ≥ T, the places taken (a spot counted at most at
+//!   its capacity) over all places, averaged over those ticks, percent. Spots are served for a
+//!   while (the working part of the battery, W3) and then left, so coverage at the end alone
+//!   says little.
 //! - *all spots found tick*: the tick by which every spot had been announced as found.
 
 use serde::{Deserialize, Serialize};
@@ -111,6 +115,10 @@ pub struct Coverage {
     pub starved_spots_at_end: u32,
     pub uncovered_spots_at_end: u32,
     pub idle_robot_ticks: u64,
+    /// Mean over the ticks ≥ T of the share of all spots' places that are taken, counting a
+    /// spot at most at its capacity, percent (null before any such tick).
+    #[serde(default)]
+    pub mean_fill_pct_after_threshold: Option<f64>,
     /// The tick by which every spot had been found by some robot (null if some never were).
     pub all_spots_found_tick: Option<u64>,
 }
@@ -257,6 +265,9 @@ pub struct Recorder {
     color: Vec<Color>,
     saturation_events: u32,
     idle_robot_ticks: u64,
+    /// Sum over the ticks ≥ T of the filled share of places, and the number of those ticks.
+    fill_sum: f64,
+    fill_ticks: u64,
     faults: Vec<FaultRecord>,
     /// The tick's events, drained from the world (kept to reuse its buffer).
     scratch: Vec<Event>,
@@ -292,6 +303,8 @@ impl Recorder {
             color: spots.iter().map(|s| s.1).collect(),
             saturation_events: 0,
             idle_robot_ticks: 0,
+            fill_sum: 0.0,
+            fill_ticks: 0,
             faults: Vec::new(),
             scratch: Vec::with_capacity(4 * n),
         }
@@ -393,6 +406,13 @@ impl Recorder {
                     self.idle_robot_ticks += 1;
                 }
             }
+            let places: u32 = self.capacity.iter().map(|&c| u32::from(c)).sum();
+            if places > 0 {
+                let taken: u32 =
+                    self.working_count.iter().zip(&self.capacity).map(|(&w, &c)| u32::from(w.min(c))).sum();
+                self.fill_sum += f64::from(taken) / f64::from(places);
+                self.fill_ticks += 1;
+            }
         }
     }
 
@@ -481,6 +501,8 @@ impl Recorder {
             starved_spots_at_end: spots.iter().filter(|s| s.deployed_at_end < s.capacity).count() as u32,
             uncovered_spots_at_end: spots.iter().filter(|s| s.deployed_at_end == 0).count() as u32,
             idle_robot_ticks: self.idle_robot_ticks,
+            mean_fill_pct_after_threshold: (self.fill_ticks > 0)
+                .then(|| 100.0 * self.fill_sum / self.fill_ticks as f64),
             all_spots_found_tick: if spots.is_empty() { None } else { all_found },
         }
     }

@@ -234,7 +234,7 @@ struct RawWorkers {
     foraging_threshold_ticks: Option<u64>,
     work_ticks: Option<u64>,
     return_ticks: Option<u64>,
-    recharge_ticks: Option<u64>,
+    recharge_per_tick: Option<f64>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -305,9 +305,15 @@ pub mod defaults {
     pub const PROXIMITY_RANGE_M: f64 = 0.06;
     pub const WORKER_SPEED_MPS: f64 = 0.1;
     pub const FORAGING_THRESHOLD_TICKS: u64 = 250; // PAPER E6
-    pub const WORK_TICKS: u64 = 100_000;
+    /// The working part of the battery (PAPER W3): about two minutes of cleaning and sampling,
+    /// so that a worker deployed before the threshold leaves its spot within a 1000-tick run.
+    pub const WORK_TICKS: u64 = 500;
+    /// The part kept for the way home (PAPER W3): enough to cross the arena around its walls.
     pub const RETURN_TICKS: u64 = 500;
-    pub const RECHARGE_TICKS: u64 = 50;
+    /// Ticks of operation a charger restores per tick: a full battery (1250 ticks with the
+    /// defaults) takes about 830 ticks to fill from empty, of the order of a real e-puck, which
+    /// recharges in about as long as it runs.
+    pub const RECHARGE_PER_TICK: f64 = 1.5;
     /// Couriers are "faster than workers" (PAPER X2): 3x, with their own motors.
     pub const COURIER_SPEED_MPS: f64 = 0.3;
     /// Larger than a spot's diagonal, 42.4 cm (PAPER E4).
@@ -362,7 +368,8 @@ pub struct Workers {
     pub foraging_threshold_ticks: u64,
     pub work_ticks: u64,
     pub return_ticks: u64,
-    pub recharge_ticks: u64,
+    /// Ticks of operation restored per tick at a charger, whatever the battery's size.
+    pub recharge_per_tick: f64,
 }
 
 impl Workers {
@@ -891,11 +898,8 @@ impl Validator<'_> {
             )?,
             work_ticks: self.at_least("workers.work_ticks", w.work_ticks.unwrap_or(defaults::WORK_TICKS), 1)?,
             return_ticks: self.at_least("workers.return_ticks", w.return_ticks.unwrap_or(defaults::RETURN_TICKS), 1)?,
-            recharge_ticks: self.at_least(
-                "workers.recharge_ticks",
-                w.recharge_ticks.unwrap_or(defaults::RECHARGE_TICKS),
-                1,
-            )?,
+            recharge_per_tick: self
+                .positive("workers.recharge_per_tick", w.recharge_per_tick.unwrap_or(defaults::RECHARGE_PER_TICK))?,
         };
 
         if raw.couriers.count > 10_000 {

@@ -687,9 +687,9 @@ impl World {
                 continue;
             }
             let at_charger = sc.chargers.iter().any(|c| (c.center - b.pos).norm() <= c.radius_m);
+            // PAPER W3: recharging takes time, at a rate that does not depend on the battery.
             if b.status == Status::Charging && at_charger {
-                let rate = a.battery_ticks / sc.workers.recharge_ticks as f64;
-                b.energy_ticks = (b.energy_ticks + rate).min(a.battery_ticks);
+                b.energy_ticks = (b.energy_ticks + sc.workers.recharge_per_tick).min(a.battery_ticks);
             } else if b.energy_ticks > 0.0 {
                 b.energy_ticks = (b.energy_ticks - 1.0).max(0.0);
                 self.counters.energy_spent_ticks += 1.0;

@@ -474,3 +474,49 @@ fn w3_working_energy_spent_means_leave_the_spot_and_recharge() {
     assert_eq!((row.deployed, row.needed), (0, 3), "M2: leaving gives the place back");
     assert_eq!(sim.result().spots[0].deployed_at_end, 0);
 }
+
+#[test]
+fn w3_when_only_the_return_part_is_left_a_working_worker_leaves_and_recharges() {
+    // Working energy far larger than the battery left: the return part decides.
+    let sc = scenario(&format!(
+        "{}\n[[chargers]]\ncenter_m = [0.4, 0.4]\nradius_m = 0.2\n",
+        ONE_SPOT.replace("count = 1", "count = 1\nwork_ticks = 100000\nreturn_ticks = 100")
+    ));
+    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    w.table = table_of(&[green(1.5, 1.5, 0, 0)]);
+    let on_spot =
+        |tick, energy| Sensors { ground: Some(Color::Green), energy_ticks: energy, ..sensors(tick, [1.5, 1.5]) };
+    w.step(&on_spot(0, 500.0), Inbox::EMPTY);
+    assert_eq!(w.status(), Status::Working, "joins the known spot it stands in (W4)");
+    w.step(&on_spot(1, 101.0), Inbox::EMPTY);
+    assert_eq!(w.status(), Status::Working);
+    w.step(&on_spot(2, 100.0), Inbox::EMPTY);
+    assert_eq!(w.status(), Status::Returning, "the return part is kept for the way home");
+    assert_eq!((w.table.rows()[0].deployed, w.table.rows()[0].needed), (0, 3), "M2: it gave its place back");
+}
+
+#[test]
+fn w3_a_recharge_lasts_as_long_as_the_missing_energy_takes_at_the_charger_rate() {
+    let sc = scenario(&format!(
+        "{}\n[[chargers]]\ncenter_m = [0.4, 0.4]\nradius_m = 0.2\n",
+        ONE_SPOT.replace("count = 1", "count = 1\nwork_ticks = 40\nrecharge_per_tick = 4.0")
+    ));
+    let mut sim = Simulation::new(sc.clone(), Method::Static);
+    sim.world_mut().place(0, Vec2::new(1.36, 1.5), 0.0);
+    // The first stay at the charger: (tick, energy) of each tick of it.
+    let mut charging = Vec::new();
+    for _ in 0..800 {
+        sim.step();
+        if worker(&sim, 0).status() == Status::Charging {
+            charging.push((sim.world().tick(), sim.world().bodies()[0].energy_ticks));
+        } else if !charging.is_empty() {
+            break;
+        }
+    }
+    let (first, last) = (charging[0], charging[charging.len() - 1]);
+    let missing = sc.workers.battery_ticks() - first.1;
+    let took = (last.0 - first.0) as f64;
+    assert!(missing > 100.0, "it came home with {} of {}", first.1, sc.workers.battery_ticks());
+    assert!((took - missing / 4.0).abs() <= 2.0, "charged {missing} in {took} ticks at 4 per tick");
+    assert_eq!(worker(&sim, 0).status(), Status::Foraging, "then it forages again");
+}

@@ -194,10 +194,12 @@ impl Worker {
 
     fn act(&mut self, s: &Sensors, entered: Option<Color>, found: &mut bool) -> [f64; 2] {
         let pos = s.gps_m;
-        // PAPER W3: what is left of the battery is the return part: go and recharge.
-        if matches!(self.mode, Mode::Foraging | Mode::Waiting { .. } | Mode::Travelling { .. })
-            && s.energy_ticks <= self.p.return_ticks as f64
-        {
+        // PAPER W3: when only the return part of the battery is left, go and recharge, whatever
+        // the worker is doing (a worker leaves its spot, M2).
+        if !matches!(self.mode, Mode::Returning | Mode::Charging) && s.energy_ticks <= self.p.return_ticks as f64 {
+            if let Mode::Working { row, .. } = self.mode {
+                self.table.leave(row, s.tick);
+            }
             self.mode = Mode::Returning;
         }
         match self.mode.clone() {
@@ -270,7 +272,7 @@ impl Worker {
             }
             Mode::Working { row, since } => {
                 if s.tick.saturating_sub(since) >= self.p.work_ticks {
-                    // PAPER M2 (reading), W3: working energy spent, leave and go to recharge.
+                    // PAPER W3, M2 (reading): the working part is spent: leave and recharge.
                     self.table.leave(row, s.tick);
                     self.mode = Mode::Returning;
                     return [0.0; 2];

@@ -265,5 +265,18 @@ fn w8_idle_robot_ticks_count_live_workers_not_working_from_the_threshold_on() {
     );
     // Tick T: workers 2 and 3 idle (2); T + 1: worker 3 (1); T + 2 .. T + 4: nobody.
     // The courier never counts; ticks before T never count.
-    assert_eq!(r.coverage(&r.spot_results()).idle_robot_ticks, 3);
+    let c = r.coverage(&r.spot_results());
+    assert_eq!(c.idle_robot_ticks, 3);
+    // Places taken of 6: T and T + 1 one, T + 2 .. T + 4 two.
+    let fill = c.mean_fill_pct_after_threshold.expect("five ticks after T");
+    assert!((fill - 100.0 * (2.0 * 1.0 + 3.0 * 2.0) / 6.0 / 5.0).abs() < 1e-9, "{fill}");
+}
+
+#[test]
+fn w8_the_fill_counts_a_spot_at_most_at_its_capacity() {
+    let w = |id| AgentRef { role: Role::Worker, id };
+    let mut r = Recorder::with(T, &[w(1), w(2), w(3)], &[(2, Color::Green), (2, Color::Black)]);
+    feed_ticks(&mut r, &[work(1, 0, 0), work(1, 1, 0), work(1, 2, 0)], T);
+    assert_eq!(r.coverage(&r.spot_results()).mean_fill_pct_after_threshold, Some(50.0));
+    assert_eq!(recorder().coverage(&[]).mean_fill_pct_after_threshold, None, "no tick after T yet");
 }

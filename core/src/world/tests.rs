@@ -246,12 +246,43 @@ fn energy_drains_and_recharges_at_a_charger() {
     let sc = scenario("[[chargers]]\ncenter_m = [1.5, 1.5]\nradius_m = 0.2\n");
     let mut w = World::new(sc.clone(), Method::Static);
     let full = w.bodies()[0].energy_ticks;
+    assert_eq!(full, sc.workers.battery_ticks(), "W3: foraging + working + return parts");
     drive(&mut w, [0.0, 0.0], 10);
     assert_eq!(w.bodies()[0].energy_ticks, full - 10.0);
     place(&mut w, 0, 1.5, 1.5, 0.0);
     let mut d = Delivery::default();
     w.step(&[Action { status: Status::Charging, ..Action::default() }], &mut d);
-    assert!(w.bodies()[0].energy_ticks > full - 10.0);
+    assert_eq!(w.bodies()[0].energy_ticks, full - 10.0 + sc.workers.recharge_per_tick);
+    // Announcing `Charging` away from a charger drains as usual.
+    place(&mut w, 0, 0.5, 0.5, 0.0);
+    w.step(&[Action { status: Status::Charging, ..Action::default() }], &mut d);
+    assert_eq!(w.bodies()[0].energy_ticks, full - 11.0 + sc.workers.recharge_per_tick);
+}
+
+#[test]
+fn w3_recharging_takes_time_at_a_rate_that_does_not_depend_on_the_battery() {
+    // Two batteries of very different sizes gain the same per tick at a charger, and a full
+    // battery is not overfilled.
+    let mut gained = Vec::new();
+    for work in [100, 100_000] {
+        let sc = scenario(&format!(
+            "work_ticks = {work}\nrecharge_per_tick = 2.5\n[[chargers]]\ncenter_m = [1.5, 1.5]\nradius_m = 0.2\n"
+        ));
+        let mut w = World::new(sc.clone(), Method::Static);
+        drive(&mut w, [0.0, 0.0], 40);
+        place(&mut w, 0, 1.5, 1.5, 0.0);
+        let before = w.bodies()[0].energy_ticks;
+        let mut d = Delivery::default();
+        for _ in 0..10 {
+            w.step(&[Action { status: Status::Charging, ..Action::default() }], &mut d);
+        }
+        gained.push(w.bodies()[0].energy_ticks - before);
+        for _ in 0..100 {
+            w.step(&[Action { status: Status::Charging, ..Action::default() }], &mut d);
+        }
+        assert_eq!(w.bodies()[0].energy_ticks, sc.workers.battery_ticks(), "full, never more");
+    }
+    assert_eq!(gained, vec![25.0, 25.0]);
 }
 
 #[test]
