@@ -1,10 +1,12 @@
 //! The radio medium: who hears whom (DESIGN §"Radio medium").
 //!
 //! Messages are opaque bytes here. A message is delivered to every live receiver within the
-//! *sender's* range (per role; stations have their own), unless an obstacle occludes the line
-//! (optional) or the seeded loss draw drops it (optional). Oversized payloads are dropped and
-//! counted. Deliveries are made in sender order, so every inbox lists its messages in ascending
-//! agent index. Neighbour search uses a uniform grid, not all pairs.
+//! *sender's* range (per role; stations have their own), and to every receiver with a receive
+//! range of its own (a station's sensitive receiver, PAPER K1) within that receive range; unless
+//! an obstacle occludes the line (optional) or the seeded loss draw drops it (optional).
+//! Oversized payloads are dropped and counted. Deliveries are made in sender order, so every
+//! inbox lists its messages in ascending agent index. Neighbour search uses a uniform grid, not
+//! all pairs; the few receivers with a receive range are checked one by one.
 
 use serde::{Deserialize, Serialize};
 
@@ -44,6 +46,8 @@ impl RadioCounters {
 pub struct Node {
     pub pos: Vec2,
     pub alive: bool,
+    /// A receiver that hears any sender this close, whatever the sender's range (0: none).
+    pub rx_range_m: f64,
 }
 
 /// One message offered to the medium.
@@ -70,6 +74,8 @@ pub struct Medium {
     grid: Grid,
     rng: Rng,
     candidates: Vec<u32>,
+    /// The live receivers with a receive range of their own, this tick.
+    wide: Vec<u32>,
     pub counters: RadioCounters,
 }
 
@@ -81,6 +87,7 @@ impl Medium {
             grid: Grid::new(bounds, cell_m),
             rng,
             candidates: Vec::new(),
+            wide: Vec::new(),
             counters: RadioCounters::default(),
         }
     }
@@ -93,6 +100,9 @@ impl Medium {
             return;
         }
         self.grid.rebuild(nodes.iter().enumerate().filter(|(_, n)| n.alive).map(|(i, n)| (i as u32, n.pos)));
+        self.wide.clear();
+        self.wide
+            .extend((0..nodes.len() as u32).filter(|&i| nodes[i as usize].alive && nodes[i as usize].rx_range_m > 0.0));
         for (k, offer) in offers.iter().enumerate() {
             let sender = nodes[offer.from as usize];
             if !sender.alive {
@@ -107,17 +117,21 @@ impl Medium {
             self.candidates.clear();
             let cands = &mut self.candidates;
             self.grid.for_each_near(sender.pos, offer.range_m, |i| cands.push(i));
+            self.candidates.extend_from_slice(&self.wide);
             // Grid order is cell order; the loss draws must follow receiver order.
             self.candidates.sort_unstable();
+            self.candidates.dedup();
             let r2 = offer.range_m * offer.range_m;
             for &rx in &self.candidates {
                 if rx == offer.from {
                     continue;
                 }
-                let p = nodes[rx as usize].pos;
-                if (p - sender.pos).norm_squared() > r2 {
+                let node = nodes[rx as usize];
+                let d2 = (node.pos - sender.pos).norm_squared();
+                if d2 > r2 && d2 > node.rx_range_m * node.rx_range_m {
                     continue;
                 }
+                let p = node.pos;
                 if self.config.occlusion && obstacles.iter().any(|o| o.blocks_segment(sender.pos, p)) {
                     self.counters.occluded += 1;
                     continue;
@@ -149,7 +163,7 @@ mod tests {
     }
 
     fn node(x: f64, y: f64) -> Node {
-        Node { pos: Vec2::new(x, y), alive: true }
+        Node { pos: Vec2::new(x, y), alive: true, rx_range_m: 0.0 }
     }
 
     fn heard(m: &mut Medium, nodes: &[Node], offers: &[Offer], obstacles: &[Rect]) -> Vec<(usize, u32)> {
@@ -166,6 +180,40 @@ mod tests {
         assert_eq!(got, vec![(0, 1)]);
         assert_eq!(m.counters.deliveries, 1);
         assert_eq!(m.counters.broadcasts, 1);
+    }
+
+    #[test]
+    fn the_range_is_inclusive_at_its_boundary() {
+        // Exactly representable: 0.5 m apart, a range of 0.5 m.
+        let mut m = medium(false, 0.0);
+        let nodes = [node(1.0, 1.0), node(1.5, 1.0), node(1.0, 1.5 + 1e-9)];
+        let got = heard(&mut m, &nodes, &[Offer { from: 0, range_m: 0.5, len: 10 }], &[]);
+        assert_eq!(got, vec![(0, 1)], "at the range hears, a nanometre beyond does not");
+    }
+
+    #[test]
+    fn k1_a_receive_range_hears_senders_whose_own_range_falls_short() {
+        let mut m = medium(false, 0.0);
+        let mut nodes = [node(0.25, 2.0), node(2.0, 2.0), node(2.1, 2.0), node(2.9, 2.9)];
+        // Node 1 is a station with a sensitive receiver; node 3 one with a short one.
+        nodes[1].rx_range_m = 2.6;
+        nodes[3].rx_range_m = 0.3;
+        let offers = [Offer { from: 0, range_m: 0.5, len: 10 }, Offer { from: 2, range_m: 0.5, len: 10 }];
+        let got = heard(&mut m, &nodes, &offers, &[]);
+        // Node 0 (1.75 m from node 1) reaches only node 1; node 2 reaches node 1 by its own range
+        // (once, not twice) and node 3 by neither (1.1 m, beyond both ranges).
+        assert_eq!(got, vec![(0, 1), (1, 1)]);
+        // A dead station hears nothing; with the receive range at the boundary it hears.
+        nodes[1].alive = false;
+        assert_eq!(heard(&mut m, &nodes, &offers, &[]), vec![]);
+        nodes[1].alive = true;
+        nodes[1].rx_range_m = 1.75;
+        assert_eq!(heard(&mut m, &nodes, &offers[..1], &[]), vec![(0, 1)]);
+        // Walls occlude a receive range like any other link.
+        let mut occluded = medium(true, 0.0);
+        let wall = Rect::from_center(Vec2::new(1.0, 2.0), Vec2::new(0.2, 0.2));
+        assert!(heard(&mut occluded, &nodes, &offers[..1], &[wall]).is_empty());
+        assert_eq!(occluded.counters.occluded, 1);
     }
 
     #[test]

@@ -250,6 +250,7 @@ struct RawCouriers {
 struct RawStation {
     center_m: [f64; 2],
     range_m: f64,
+    receive_range_m: Option<f64>,
     methods: Vec<Method>,
 }
 
@@ -390,7 +391,12 @@ pub struct StationDef {
     /// 1-based, in file order.
     pub id: u16,
     pub center: Vec2,
+    /// Transmit range: who hears the station.
     pub range_m: f64,
+    /// Receive range: the station hears any sender this close, whatever the sender's own range
+    /// (PAPER K1, our reading of "omniscient"; default: `range_m`). 0: only senders whose own
+    /// range reaches the station.
+    pub receive_range_m: f64,
     pub methods: Vec<Method>,
 }
 
@@ -916,6 +922,13 @@ impl Validator<'_> {
             let field = format!("stations[{i}]");
             let center = self.point(&format!("{field}.center_m"), s.center_m, &arena)?;
             let range_m = self.positive(&format!("{field}.range_m"), s.range_m)?;
+            let receive_range_m = s.receive_range_m.unwrap_or(range_m);
+            if !(receive_range_m.is_finite() && receive_range_m >= 0.0) {
+                return Err(self.err(
+                    format!("{field}.receive_range_m"),
+                    format!("must be a finite number ≥ 0, got {receive_range_m}"),
+                ));
+            }
             if s.methods.is_empty() {
                 return Err(self.err(format!("{field}.methods"), "must name at least one method"));
             }
@@ -928,7 +941,13 @@ impl Validator<'_> {
             if stations.len() >= 10_000 {
                 return Err(self.err("stations", "at most 10000 stations"));
             }
-            stations.push(StationDef { id: i as u16 + 1, center, range_m, methods: s.methods.clone() });
+            stations.push(StationDef {
+                id: i as u16 + 1,
+                center,
+                range_m,
+                receive_range_m,
+                methods: s.methods.clone(),
+            });
         }
 
         let rr = &raw.radio;

@@ -220,6 +220,8 @@ pub enum Event {
 pub struct AgentInfo {
     pub agent: AgentRef,
     pub radio_range_m: f64,
+    /// Stations: they hear any sender this close (PAPER K1); 0 for robots.
+    pub receive_range_m: f64,
     /// Wheel-speed limit; 0 for stations.
     pub max_wheel_rad_s: f64,
     /// Battery capacity in ticks; infinite for couriers and stations.
@@ -311,18 +313,21 @@ impl World {
                 Role::Worker => AgentInfo {
                     agent,
                     radio_range_m: sc.radio.worker_range_m,
+                    receive_range_m: 0.0,
                     max_wheel_rad_s: sc.robot.max_wheel_speed_rad_s,
                     battery_ticks: sc.workers.battery_ticks(),
                 },
                 Role::Courier => AgentInfo {
                     agent,
                     radio_range_m: sc.radio.courier_range_m,
+                    receive_range_m: 0.0,
                     max_wheel_rad_s: courier_wheel,
                     battery_ticks: f64::INFINITY,
                 },
                 Role::Station => AgentInfo {
                     agent,
                     radio_range_m: stations.iter().find(|s| s.id == agent.id).map_or(1.0, |s| s.range_m),
+                    receive_range_m: stations.iter().find(|s| s.id == agent.id).map_or(0.0, |s| s.receive_range_m),
                     max_wheel_rad_s: 0.0,
                     battery_ticks: f64::INFINITY,
                 },
@@ -724,7 +729,12 @@ impl World {
         delivery.inbox.resize_with(n, || Vec::with_capacity(n.min(INBOX_RESERVE)));
         delivery.inbox.iter_mut().for_each(Vec::clear);
         st.nodes.clear();
-        st.nodes.extend(self.bodies.iter().map(|b| Node { pos: b.pos, alive: b.alive }));
+        let info = &self.info;
+        st.nodes.extend(self.bodies.iter().zip(info).map(|(b, a)| Node {
+            pos: b.pos,
+            alive: b.alive,
+            rx_range_m: a.receive_range_m,
+        }));
         st.offers.clear();
         for (i, a) in actions.iter().enumerate().take(self.bodies.len()) {
             if let Some(m) = &a.message
@@ -733,7 +743,6 @@ impl World {
                 st.offers.push(Offer { from: i as u32, range_m: self.info[i].radio_range_m, len: m.len() });
             }
         }
-        let info = &self.info;
         st.slot_of_offer.clear();
         st.slot_of_offer.resize(st.offers.len(), None);
         let (offers, slots, spare) = (&st.offers, &mut st.slot_of_offer, &mut st.spare_bytes);

@@ -25,7 +25,9 @@ pub struct CourierParams {
     pub flood_period_ticks: u64,
     pub drive: Drive,
     pub range_m: f64,
-    /// Station positions and ranges under this method.
+    /// Station positions under this method, each with the distance at which the courier and
+    /// the station hear each other: the station's range, and the farther of the courier's range
+    /// and the station's receive range (PAPER K1).
     pub stations: Vec<([f64; 2], f64)>,
 }
 
@@ -43,7 +45,10 @@ impl CourierParams {
                 cruise_rad_s: sc.couriers.speed_mps / sc.robot.wheel_radius_m,
             },
             range_m: sc.radio.courier_range_m,
-            stations: sc.stations_for(method).map(|s| ([s.center.x, s.center.y], s.range_m)).collect(),
+            stations: sc
+                .stations_for(method)
+                .map(|s| ([s.center.x, s.center.y], s.range_m.min(sc.radio.courier_range_m.max(s.receive_range_m))))
+                .collect(),
         }
     }
 }
@@ -98,8 +103,8 @@ impl Courier {
                 }
             }
             Mode::ToStation { station } => {
-                let (pos, range) = self.p.stations[station];
-                if distance(s.gps_m, pos) <= 0.8 * range.min(self.p.range_m) {
+                let (pos, both_ways) = self.p.stations[station];
+                if distance(s.gps_m, pos) <= 0.8 * both_ways {
                     // In range both ways: hand over our table now, wait for the station's.
                     self.mode = Mode::AtStation { until: s.tick + STATION_WAIT_TICKS };
                     flood = true;

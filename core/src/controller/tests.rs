@@ -434,6 +434,32 @@ fn k1_station_sends_its_table_when_it_changes() {
 }
 
 #[test]
+fn k1_the_central_station_hears_the_whole_arena_and_tells_it() {
+    // Two workers in opposite corners, far outside each other's range and outside each
+    // other's reach of the station by their own 0.5 m; no couriers. By default the station's
+    // receive range is its range (2.2 m): it hears the first worker's table and sends it to the
+    // second. With `receive_range_m = 0` it hears neither.
+    let text = |rx: &str| {
+        format!(
+            "{}\n[[stations]]\ncenter_m = [1.5, 1.5]\nrange_m = 2.2\n{rx}methods = [\"centralized\"]\n",
+            ONE_SPOT.replace("count = 1", "count = 2\nforaging_threshold_ticks = 1000")
+        )
+    };
+    for (rx, expect) in [("", true), ("receive_range_m = 0.0\n", false)] {
+        let sc = scenario(&text(rx));
+        let mut sim = Simulation::new(sc, Method::Centralized);
+        place(&mut sim, 0, [0.2, 0.2], 0.0);
+        place(&mut sim, 1, [2.8, 2.8], 0.0);
+        if let Agent::Worker(w) = &mut sim.agents_mut()[0] {
+            w.table = table_of(&[black(0.5, 2.5, 0, 0)]);
+        }
+        sim.run(Some(12));
+        let knows = |i: usize| !sim.agents()[i].table().is_empty();
+        assert_eq!((knows(2), knows(1)), (expect, expect), "receive range {rx:?}: station, far worker");
+    }
+}
+
+#[test]
 fn undecodable_payloads_are_counted_not_fatal() {
     let sc = scenario(ONE_SPOT);
     let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
