@@ -306,7 +306,7 @@ impl Recorder {
             fill_sum: 0.0,
             fill_ticks: 0,
             faults: Vec::new(),
-            scratch: Vec::with_capacity(4 * n),
+            scratch: Vec::with_capacity(crate::world::EVENTS_PER_AGENT * n),
         }
     }
 

@@ -100,6 +100,10 @@ impl Medium {
             return;
         }
         self.grid.rebuild(nodes.iter().enumerate().filter(|(_, n)| n.alive).map(|(i, n)| (i as u32, n.pos)));
+        // Room for every node as a candidate (and every receiver with a receive range again):
+        // made once, so that a crowded tick later on allocates nothing.
+        self.candidates.reserve(2 * nodes.len());
+        self.wide.reserve(nodes.len());
         self.wide.clear();
         self.wide
             .extend((0..nodes.len() as u32).filter(|&i| nodes[i as usize].alive && nodes[i as usize].rx_range_m > 0.0));

@@ -235,6 +235,7 @@ struct RawWorkers {
     work_ticks: Option<u64>,
     return_ticks: Option<u64>,
     recharge_per_tick: Option<f64>,
+    survey_max_ticks: Option<u64>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -273,7 +274,11 @@ struct RawMethod {
     redraw_period_ticks: Option<u64>,
     decision_attempts: Option<u32>,
     courier_visit_period_ticks: Option<u64>,
+    courier_visit_stagger: Option<bool>,
     chapar_workers: Option<ChaparWorkers>,
+    retry_wait_ticks: Option<u64>,
+    trip_deadline_factor: Option<f64>,
+    trip_deadline_slack_s: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -327,6 +332,16 @@ pub mod defaults {
     pub const REDRAW_PERIOD_TICKS: u64 = 100; // PAPER D1
     pub const DECISION_ATTEMPTS: u32 = 3; // PAPER W7, an integer the paper leaves open
     pub const COURIER_VISIT_PERIOD_TICKS: u64 = 100; // PAPER C2
+    /// Couriers' periodic visits are spread over the period by id, as floods are (ours).
+    pub const COURIER_VISIT_STAGGER: bool = true;
+    /// A survey of a new spot that takes longer than this gives up (ours, PAPER M2).
+    pub const SURVEY_MAX_TICKS: u64 = 150;
+    /// Ticks of random walk between two decisions that found nothing (ours, PAPER W7).
+    pub const RETRY_WAIT_TICKS: u64 = 25;
+    /// A trip to a chosen spot is given up after this many times the straight walk's ticks,
+    /// plus the slack (ours, PAPER W7).
+    pub const TRIP_DEADLINE_FACTOR: f64 = 3.0;
+    pub const TRIP_DEADLINE_SLACK_S: f64 = 60.0;
     pub const CHARGER_RADIUS_M: f64 = 0.2;
 }
 
@@ -371,6 +386,8 @@ pub struct Workers {
     pub return_ticks: u64,
     /// Ticks of operation restored per tick at a charger, whatever the battery's size.
     pub recharge_per_tick: f64,
+    /// A survey of a new spot longer than this gives up (PAPER M2).
+    pub survey_max_ticks: u64,
 }
 
 impl Workers {
@@ -417,7 +434,29 @@ pub struct MethodParams {
     pub redraw_period_ticks: u64,
     pub decision_attempts: u32,
     pub courier_visit_period_ticks: u64,
+    /// Spread the couriers' periodic visits over the period by id (C2).
+    pub courier_visit_stagger: bool,
     pub chapar_workers: ChaparWorkers,
+    /// Random walk between two decisions that found nothing (W7).
+    pub retry_wait_ticks: u64,
+    /// When a trip is given up (W7).
+    pub trip_deadline: TripDeadline,
+}
+
+/// A trip is given up after `factor` x the straight walk's ticks + `slack_s` (PAPER W7, ours).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TripDeadline {
+    pub factor: f64,
+    pub slack_s: f64,
+}
+
+impl TripDeadline {
+    /// The tick by which a trip of `distance_m` begun at `tick` at `speed_mps` is given up.
+    pub fn at(&self, tick: u64, distance_m: f64, speed_mps: f64, period_s: f64) -> u64 {
+        let per_tick = (speed_mps * period_s).max(1e-9);
+        let ticks = self.factor * distance_m / per_tick + self.slack_s / period_s.max(1e-9);
+        tick.saturating_add(if ticks.is_finite() { ticks.clamp(0.0, 1e15) as u64 } else { 0 })
+    }
 }
 
 /// What a planned fault kills.
@@ -906,6 +945,11 @@ impl Validator<'_> {
             return_ticks: self.at_least("workers.return_ticks", w.return_ticks.unwrap_or(defaults::RETURN_TICKS), 1)?,
             recharge_per_tick: self
                 .positive("workers.recharge_per_tick", w.recharge_per_tick.unwrap_or(defaults::RECHARGE_PER_TICK))?,
+            survey_max_ticks: self.at_least(
+                "workers.survey_max_ticks",
+                w.survey_max_ticks.unwrap_or(defaults::SURVEY_MAX_TICKS),
+                1,
+            )?,
         };
 
         if raw.couriers.count > 10_000 {
@@ -1000,7 +1044,28 @@ impl Validator<'_> {
                 m.courier_visit_period_ticks.unwrap_or(defaults::COURIER_VISIT_PERIOD_TICKS),
                 1,
             )?,
+            courier_visit_stagger: m.courier_visit_stagger.unwrap_or(defaults::COURIER_VISIT_STAGGER),
             chapar_workers: m.chapar_workers.unwrap_or(ChaparWorkers::Static),
+            retry_wait_ticks: self.at_least(
+                "method.retry_wait_ticks",
+                m.retry_wait_ticks.unwrap_or(defaults::RETRY_WAIT_TICKS),
+                1,
+            )?,
+            trip_deadline: TripDeadline {
+                factor: self.positive(
+                    "method.trip_deadline_factor",
+                    m.trip_deadline_factor.unwrap_or(defaults::TRIP_DEADLINE_FACTOR),
+                )?,
+                slack_s: {
+                    let v = m.trip_deadline_slack_s.unwrap_or(defaults::TRIP_DEADLINE_SLACK_S);
+                    if !(v.is_finite() && v >= 0.0) {
+                        return Err(
+                            self.err("method.trip_deadline_slack_s", format!("must be a finite number ≥ 0, got {v}"))
+                        );
+                    }
+                    v
+                },
+            },
         };
 
         let mut faults = Vec::new();

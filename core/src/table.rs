@@ -114,6 +114,11 @@ impl Table {
         Self::default()
     }
 
+    /// Room for `rows` rows (at most [`MAX_ROWS`]), so that learning of spots allocates nothing.
+    pub fn reserve(&mut self, rows: usize) {
+        self.rows.reserve(rows.min(MAX_ROWS).saturating_sub(self.rows.len()));
+    }
+
     pub fn rows(&self) -> &[Row] {
         &self.rows
     }

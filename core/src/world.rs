@@ -293,6 +293,10 @@ const MESSAGE_BUFFER: usize = 20 * 1024;
 /// The most receptions per agent an inbox is given up front (it grows past that if needed).
 const INBOX_RESERVE: usize = 64;
 
+/// The most events one agent makes in a tick (status, found, collision, failure, trip end and
+/// start), with room to spare.
+pub const EVENTS_PER_AGENT: usize = 8;
+
 /// Mix one word into the running trajectory hash (a multiply-xorshift step: cheap, and any
 /// change of any bit of any pose changes the result).
 fn mix(h: u64, v: u64) -> u64 {
@@ -406,7 +410,8 @@ impl World {
             bodies,
             medium,
             counters: WorldCounters::default(),
-            events: Vec::new(),
+            // An agent makes at most a few events a tick: room for all of them up front.
+            events: Vec::with_capacity(EVENTS_PER_AGENT * n),
             pose_hash: HASH_SEED,
             stepper,
         };

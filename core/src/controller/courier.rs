@@ -22,6 +22,9 @@ pub struct CourierParams {
     pub id: u16,
     pub periodic_visits: bool,
     pub visit_period_ticks: u64,
+    /// This courier's periodic visits fall at ticks ≡ `visit_phase` modulo the period: spread
+    /// over the period by id (`courier_visit_stagger`), or all at multiples of it.
+    pub visit_phase: u64,
     pub flood_period_ticks: u64,
     pub drive: Drive,
     pub range_m: f64,
@@ -37,6 +40,12 @@ impl CourierParams {
             id,
             periodic_visits: method == Method::Decentralized,
             visit_period_ticks: sc.method.courier_visit_period_ticks,
+            visit_phase: if sc.method.courier_visit_stagger {
+                let period = sc.method.courier_visit_period_ticks;
+                u64::from(id.saturating_sub(1)) * period / u64::from(sc.couriers.count.max(1)) % period
+            } else {
+                0
+            },
             flood_period_ticks: sc.radio.flood_period_ticks,
             drive: Drive {
                 wheel_radius_m: sc.robot.wheel_radius_m,
@@ -90,7 +99,9 @@ impl Courier {
         let heard = super::merge_inbox(&mut self.table, inbox, &mut self.heard, &mut action.invalid_rx);
         let (new_rows, heard_station) = (heard.added > 0, heard.from_station);
         let nearest = self.nearest_station(s.gps_m);
-        let visit_due = self.p.periodic_visits && s.tick > 0 && s.tick.is_multiple_of(self.p.visit_period_ticks);
+        // PAPER C2: every period (staggered by id, as floods are).
+        let visit_due =
+            self.p.periodic_visits && s.tick > 0 && s.tick % self.p.visit_period_ticks.max(1) == self.p.visit_phase;
         let mut flood = super::flood_due(s.tick, self.p.id, self.p.flood_period_ticks);
         match self.mode {
             Mode::Roaming => {

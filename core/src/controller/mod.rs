@@ -77,6 +77,13 @@ impl LastHeard {
         self.from.reserve(n);
     }
 
+    /// Room to decode and encode tables of `rows` rows without allocating (a row is at most
+    /// 40 bytes on the wire).
+    fn reserve_rows(&mut self, rows: usize) {
+        self.rows.reserve(rows);
+        self.spare.reserve(16 + 40 * rows);
+    }
+
     /// Keep a sent message's buffer for the next flood.
     fn recycle(&mut self, mut bytes: Vec<u8>) {
         if bytes.capacity() > self.spare.capacity() {
@@ -158,6 +165,9 @@ impl Agent {
             Role::Station => Agent::Station(Box::new(Station::new(agent.id, scenario.radio.flood_period_ticks))),
         };
         a.heard_mut().reserve_senders(scenario.agent_list(method).len());
+        // Every spot of the arena, and as many again for estimates a robot takes for others.
+        a.table_mut().reserve(2 * scenario.spots.len());
+        a.heard_mut().reserve_rows(2 * scenario.spots.len());
         a
     }
 
@@ -183,6 +193,14 @@ impl Agent {
             Agent::Worker(w) => &mut w.heard,
             Agent::Courier(c) => &mut c.heard,
             Agent::Station(s) => &mut s.heard,
+        }
+    }
+
+    fn table_mut(&mut self) -> &mut Table {
+        match self {
+            Agent::Worker(w) => &mut w.table,
+            Agent::Courier(c) => &mut c.table,
+            Agent::Station(s) => &mut s.table,
         }
     }
 

@@ -20,8 +20,6 @@ use super::walk::AVOID_DISTANCE_M;
 
 /// East, west, north, south.
 const LEG_HEADINGS: [f64; 4] = [0.0, std::f64::consts::PI, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2];
-/// A survey that takes longer than this gives up.
-pub const SURVEY_TICKS: u64 = 150;
 const REFINE_FRACTION: f64 = 0.25;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -62,8 +60,16 @@ pub struct Survey {
 }
 
 impl Survey {
-    pub fn start(color: Color, tick: u64) -> Self {
-        Survey { color, leg: 0, phase: Phase::Turning, edges: [0.0; 4], deadline: tick + SURVEY_TICKS, blocked: 0 }
+    /// A survey begun at `tick`, given up after `max_ticks` (`workers.survey_max_ticks`).
+    pub fn start(color: Color, tick: u64, max_ticks: u64) -> Self {
+        Survey {
+            color,
+            leg: 0,
+            phase: Phase::Turning,
+            edges: [0.0; 4],
+            deadline: tick.saturating_add(max_ticks),
+            blocked: 0,
+        }
     }
 
     pub fn step(&mut self, s: &Sensors, drive: &Drive) -> SurveyStep {

@@ -246,7 +246,7 @@ fn w7_gives_up_a_spot_that_filled_before_arrival_and_decides_again() {
     let d = delivery_of(&[(AgentRef { role: Role::Worker, id: 2 }, &table_of(&[full]))]);
     w.step(&sensors(tick, pos), d.source(0).inbox());
     assert_eq!(w.target(), None, "gave up the full spot");
-    for t in tick + 1..tick + 1 + worker::RETRY_TICKS + 1 {
+    for t in tick + 1..tick + 1 + sc.method.retry_wait_ticks + 1 {
         w.step(&sensors(t, pos), Inbox::EMPTY);
     }
     assert_eq!(w.target(), Some(1), "decided again, for the other spot");
@@ -397,6 +397,29 @@ fn c2_method_3_couriers_visit_periodically_k2_method_4_ones_do_not() {
 }
 
 #[test]
+fn c2_periodic_visits_are_spread_over_the_period_by_id() {
+    let sc = |stagger: bool| {
+        scenario(&format!(
+            "{ONE_SPOT}\n[couriers]\ncount = 3\n[[stations]]\ncenter_m = [0.5, 0.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n[method]\ncourier_visit_stagger = {stagger}\n"
+        ))
+    };
+    for (stagger, phases) in [(true, [0, 33, 66]), (false, [0, 0, 0])] {
+        let sc = sc(stagger);
+        for (k, phase) in phases.iter().enumerate() {
+            let id = k as u16 + 1;
+            // The first tick after 0 at which the courier heads for a station.
+            let mut c = Courier::new(CourierParams::new(&sc, Method::Decentralized, id), Rng::stream(1, 2, 3));
+            let first = (1..=200).find(|&t| {
+                c.step(&sensors(t, [2.5, 2.5]), Inbox::EMPTY);
+                c.heading_to_station()
+            });
+            let expect = if *phase == 0 { 100 } else { *phase };
+            assert_eq!(first, Some(expect), "courier {id}, stagger {stagger}");
+        }
+    }
+}
+
+#[test]
 fn c1_chained_stations_replicate_a_row_end_to_end() {
     let sc = scenario(&format!(
         "{}\n[[stations]]\ncenter_m = [0.5, 2.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n[[stations]]\ncenter_m = [1.3, 2.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n[[stations]]\ncenter_m = [2.1, 2.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n",
@@ -404,13 +427,14 @@ fn c1_chained_stations_replicate_a_row_end_to_end() {
     ));
     let mut sim = Simulation::new(sc, Method::Decentralized);
     assert_eq!(sim.world().agents().len(), 4, "1 worker + 3 stations, no couriers configured");
-    sim.world_mut().place(0, Vec2::new(0.4, 2.2), 0.0);
+    sim.world_mut().place(0, Vec2::new(0.1, 2.2), 0.0);
     if let Agent::Worker(w) = &mut sim.agents_mut()[0] {
         w.table = table_of(&[black(2.5, 0.5, 0, 0)]);
     }
-    // The worker floods at tick 3 (id 1, period 4); the station hears it in the next frame.
+    // The worker floods at tick 3 (id 1, period 4); the first station (0.5 m away) hears it in
+    // the next frame, the second (1.24 m) is beyond both its range and its receive range.
     for _ in 0..5 {
-        sim.world_mut().place(0, Vec2::new(0.4, 2.2), 0.0);
+        sim.world_mut().place(0, Vec2::new(0.1, 2.2), 0.0);
         sim.step();
     }
     let station_rows = |sim: &Simulation| -> Vec<usize> { (1..4).map(|i| sim.agents()[i].table().len()).collect() };

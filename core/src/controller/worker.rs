@@ -25,8 +25,6 @@ use super::nav::{Drive, Navigator, distance};
 use super::survey::{Survey, SurveyStep};
 use super::walk::RandomWalk;
 
-/// Ticks of random walk between two decisions that found nothing (ours).
-pub const RETRY_TICKS: u64 = 25;
 /// Ticks a joining robot may spend moving towards the spot's centre before it stops.
 const SETTLE_TICKS: u64 = 12;
 
@@ -44,6 +42,12 @@ pub struct WorkerParams {
     pub hop_category_width: u32,
     pub redraw_period_ticks: u64,
     pub decision_attempts: u32,
+    /// Random walk between two decisions that found nothing (W7).
+    pub retry_wait_ticks: u64,
+    pub survey_max_ticks: u64,
+    /// The trip-deadline rule (W7) and the speed it is applied to.
+    pub trip_deadline: crate::scenario::TripDeadline,
+    pub speed_mps: f64,
     pub chargers: Vec<([f64; 2], f64)>,
 }
 
@@ -72,6 +76,10 @@ impl WorkerParams {
             hop_category_width: sc.method.hop_category_width,
             redraw_period_ticks: sc.method.redraw_period_ticks,
             decision_attempts: sc.method.decision_attempts,
+            retry_wait_ticks: sc.method.retry_wait_ticks,
+            survey_max_ticks: w.survey_max_ticks,
+            trip_deadline: sc.method.trip_deadline,
+            speed_mps: w.speed_mps,
             chargers: sc.chargers.iter().map(|c| ([c.center.x, c.center.y], c.radius_m)).collect(),
         }
     }
@@ -106,6 +114,9 @@ pub struct Worker {
     attempts: u32,
     /// Rows given up on since the last recharge (W7).
     given_up: Vec<usize>,
+    /// Scratch: the table's rows in W5 order at the last decision.
+    #[serde(skip)]
+    order: Vec<usize>,
     prev_ground: Option<Color>,
 }
 
@@ -118,13 +129,21 @@ pub fn preference(row: &Row, color: Color, pos: [f64; 2], hop_category_width: u3
 
 /// W5: the rows of `table` a worker would try, best first (ties keep table order).
 pub fn ranked(table: &Table, color: Color, pos: [f64; 2], hop_category_width: u32) -> Vec<usize> {
-    let mut idx: Vec<usize> = (0..table.len()).collect();
-    idx.sort_by(|&a, &b| {
+    let mut idx = Vec::new();
+    ranked_into(table, color, pos, hop_category_width, &mut idx);
+    idx
+}
+
+/// [`ranked`] into `out` (cleared first), so that a decision allocates nothing.
+pub fn ranked_into(table: &Table, color: Color, pos: [f64; 2], hop_category_width: u32, out: &mut Vec<usize>) {
+    out.clear();
+    out.extend(0..table.len());
+    // A stable sort: rows that tie keep the table's order.
+    out.sort_by(|&a, &b| {
         let ka = preference(&table.rows()[a], color, pos, hop_category_width);
         let kb = preference(&table.rows()[b], color, pos, hop_category_width);
         ka.0.cmp(&kb.0).then(ka.1.cmp(&kb.1)).then(ka.2.total_cmp(&kb.2))
     });
-    idx
 }
 
 /// D1: a color drawn with the probability of each color among the table's rows; an empty
@@ -141,6 +160,7 @@ pub fn redraw(table: &Table, current: Color, rng: &mut Rng) -> Color {
 impl Worker {
     pub fn new(p: WorkerParams, color: Color, rng: Rng) -> Self {
         let walk = RandomWalk::new(p.drive.cruise_rad_s);
+        let attempts = p.decision_attempts.min(64) as usize;
         Worker {
             p,
             rng,
@@ -152,7 +172,10 @@ impl Worker {
             nav: Navigator::default(),
             foraging_ticks: 0,
             attempts: 0,
-            given_up: Vec::new(),
+            // One row per failed attempt at most, and the table's rows once ranked: room made
+            // now, so that deciding allocates nothing.
+            given_up: Vec::with_capacity(attempts),
+            order: Vec::with_capacity(crate::table::MAX_ROWS),
             prev_ground: None,
         }
     }
@@ -330,7 +353,10 @@ impl Worker {
             }
             // New: PAPER M2, measure it first.
             None => {
-                self.mode = Mode::Surveying { survey: Survey::start(c, s.tick), travelling_to: target };
+                self.mode = Mode::Surveying {
+                    survey: Survey::start(c, s.tick, self.p.survey_max_ticks),
+                    travelling_to: target,
+                };
                 Some(self.act_survey(s))
             }
         }
@@ -364,8 +390,10 @@ impl Worker {
 
     /// PAPER W5: sort the table and walk to the first spot that still needs robots.
     fn decide(&mut self, s: &Sensors) -> [f64; 2] {
-        let order = ranked(&self.table, self.color, s.gps_m, self.p.hop_category_width);
-        let choice = order.into_iter().find(|&i| self.table.rows()[i].needed > 0 && !self.given_up.contains(&i));
+        let mut order = std::mem::take(&mut self.order);
+        ranked_into(&self.table, self.color, s.gps_m, self.p.hop_category_width, &mut order);
+        let choice = order.iter().copied().find(|&i| self.table.rows()[i].needed > 0 && !self.given_up.contains(&i));
+        self.order = order;
         match choice {
             Some(row) => {
                 self.mode = Mode::Travelling { row, deadline: self.deadline(s, row) };
@@ -388,16 +416,16 @@ impl Worker {
         if self.attempts >= self.p.decision_attempts {
             self.mode = Mode::Returning;
         } else {
-            self.mode = Mode::Waiting { until: s.tick + RETRY_TICKS };
+            self.mode = Mode::Waiting { until: s.tick + self.p.retry_wait_ticks };
         }
         [0.0; 2]
     }
 
-    /// Give up a trip that takes three times as long as a straight walk, plus a minute.
+    /// PAPER W7 (ours): give up a trip that takes `trip_deadline_factor` times as long as a
+    /// straight walk, plus `trip_deadline_slack_s`.
     fn deadline(&self, s: &Sensors, row: usize) -> u64 {
         let d = distance(s.gps_m, self.table.rows()[row].center());
-        let per_tick = self.p.drive.cruise_rad_s * self.p.drive.wheel_radius_m * self.p.drive.period_s;
-        s.tick + (3.0 * d / per_tick.max(1e-6)) as u64 + (60.0 / self.p.drive.period_s) as u64
+        self.p.trip_deadline.at(s.tick, d, self.p.speed_mps, self.p.drive.period_s)
     }
 
     fn nearest_charger(&self, pos: [f64; 2]) -> ([f64; 2], f64) {

@@ -80,6 +80,79 @@ fn e2_capacity_is_area_over_300_cm2() {
 }
 
 #[test]
+fn e2_capacity_rounds_to_the_nearest_worker() {
+    // Not multiples of 300 cm^2: 1.67 places make 2, 3.5 make 4 (half away from zero), 1.33 one.
+    assert_eq!(capacity_of_area(0.05), 2);
+    assert_eq!(capacity_of_area(0.3 * 0.35), 4);
+    assert_eq!(capacity_of_area(0.2 * 0.2), 1);
+    assert_eq!(capacity_of_area(0.25 * 0.25), 2, "625 cm^2: 2.08");
+    assert_eq!(capacity_of_area(f64::NAN), 1);
+    assert_eq!(capacity_of_area(1e9), 1000);
+    // Through a scenario file: a 0.35 m spot (1225 cm^2, 4.08) holds 4.
+    let sc =
+        Scenario::from_toml(&replaced("size_m = 0.3\ncolor = \"black\"", "size_m = 0.35\ncolor = \"black\""), "c.toml")
+            .expect("valid");
+    assert_eq!(Scenario::capacity(sc.spots[1].rect.area()), 4);
+}
+
+#[test]
+fn the_values_of_ours_have_their_defaults_and_are_checked() {
+    let sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
+    assert_eq!(sc.workers.work_ticks, defaults::WORK_TICKS);
+    assert_eq!(sc.workers.recharge_per_tick, defaults::RECHARGE_PER_TICK);
+    assert_eq!(sc.workers.survey_max_ticks, defaults::SURVEY_MAX_TICKS);
+    assert_eq!(sc.method.retry_wait_ticks, defaults::RETRY_WAIT_TICKS);
+    assert_eq!(sc.method.trip_deadline, TripDeadline { factor: 3.0, slack_s: 60.0 });
+    assert!(sc.method.courier_visit_stagger);
+    assert_eq!(sc.stations[0].receive_range_m, sc.stations[0].range_m, "K1: hears as far as it sends");
+    for (from, to, field) in [
+        ("count = 10", "count = 10\nrecharge_per_tick = 0.0", "workers.recharge_per_tick"),
+        ("count = 10", "count = 10\nsurvey_max_ticks = 0", "workers.survey_max_ticks"),
+        ("range_m = 1.0", "range_m = 1.0\nreceive_range_m = -1.0", "stations[0].receive_range_m"),
+        ("range_m = 1.0", "range_m = 1.0\nreceive_range_m = nan", "stations[0].receive_range_m"),
+        ("worker_range_m = 0.5", "worker_range_m = 0.5\nloss_probability = 1.5", "radio.loss_probability"),
+        ("worker_range_m = 0.5", "worker_range_m = 0.5\nloss_probability = -0.1", "radio.loss_probability"),
+        ("worker_range_m = 0.5", "worker_range_m = 0.5\nloss_probability = nan", "radio.loss_probability"),
+    ] {
+        let e = err(&replaced(from, to));
+        assert_eq!(e.field, field, "{e}");
+    }
+    let method = |extra: &str| format!("{BASE}[method]\n{extra}\n");
+    for (extra, field) in [
+        ("retry_wait_ticks = 0", "method.retry_wait_ticks"),
+        ("trip_deadline_factor = 0.0", "method.trip_deadline_factor"),
+        ("trip_deadline_slack_s = -5.0", "method.trip_deadline_slack_s"),
+    ] {
+        assert_eq!(err(&method(extra)).field, field);
+    }
+    let ok = Scenario::from_toml(
+        &method("trip_deadline_slack_s = 0.0\ncourier_visit_stagger = false\nretry_wait_ticks = 7"),
+        "m.toml",
+    )
+    .expect("valid");
+    assert_eq!(
+        (ok.method.trip_deadline.slack_s, ok.method.courier_visit_stagger, ok.method.retry_wait_ticks),
+        (0.0, false, 7)
+    );
+    let loss = Scenario::from_toml(
+        &replaced("worker_range_m = 0.5", "worker_range_m = 0.5\nloss_probability = 1.0"),
+        "l.toml",
+    )
+    .expect("1 is a probability");
+    assert_eq!(loss.radio.loss_probability, 1.0);
+}
+
+#[test]
+fn w7_the_trip_deadline_is_factor_times_the_straight_walk_plus_the_slack() {
+    let d = TripDeadline { factor: 3.0, slack_s: 60.0 };
+    // 1 m at 0.1 m/s with 0.25 s ticks: 40 ticks straight, 120 with the factor, + 240 of slack.
+    assert_eq!(d.at(100, 1.0, 0.1, 0.25), 100 + 120 + 240);
+    assert_eq!(TripDeadline { factor: 1.0, slack_s: 0.0 }.at(0, 1.0, 0.1, 0.25), 40);
+    assert_eq!(d.at(u64::MAX - 1, 1.0, 0.1, 0.25), u64::MAX, "saturates");
+    assert_eq!(d.at(5, f64::NAN, 0.1, 0.25), 5);
+}
+
+#[test]
 fn unknown_field_is_named() {
     let e = err(&replaced("seed = 1", "seed = 1\nsede = 2"));
     assert_eq!(e.file, "bad.toml");
