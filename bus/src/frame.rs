@@ -13,17 +13,17 @@
 //! messages per message: role u8 | 0 u8 | id u16 | offset u32 | len u32
 //! bytes    the payloads
 //! ```
-//! Action: `tick u64 | left f64 | right f64 | status u8 | found u8 | invalid u16 | len u32 (u32::MAX: none) | color u32 (0 none, 1 + code) | 0 u32 | payload`.
+//! Action: `tick u64 | left f64 | right f64 | status u8 | found u8 | invalid u16 | len u32 (u32::MAX: none) | color u32 (0 none, 1 + code) | trip u8 (0 none, 1 spot, 2 charger, 3 station) | abandon u8 (0 none, 1 redirected, 2 deadline) | 0 u16 | goal x f64 | goal y f64 | payload`.
 
 use chapar_core::scenario::{AgentRef, Color, Role};
-use chapar_core::world::{Action, Delivery, InboxSource, MsgRef, Sensors, Status};
+use chapar_core::world::{Abandon, Action, Delivery, InboxSource, MsgRef, Sensors, Status, Trip, TripKind};
 
 pub const FRAME_MAGIC: u32 = 0x4348_4652;
 pub const FRAME_VERSION: u16 = 1;
 pub const HEADER: usize = 32;
 pub const AGENT_REC: usize = 120;
 pub const MSG_REC: usize = 12;
-pub const ACTION_HEADER: usize = 40;
+pub const ACTION_HEADER: usize = 56;
 /// The tick an agent puts in its start-up "hello".
 pub const HELLO_TICK: u64 = u64::MAX;
 /// The tick an agent answers the world's last frame ("run over") with, just before it exits.
@@ -324,7 +324,12 @@ pub fn write_action(buf: &mut [u8], tick: u64, a: &Action) {
         None => put_u32(buf, 28, NO_MESSAGE),
     }
     put_u32(buf, 32, a.color.map_or(0, |c| u32::from(c.code()) + 1));
-    put_u32(buf, 36, 0);
+    buf[36] = a.trip.map_or(0, |t| t.kind as u8);
+    buf[37] = a.abandon.map_or(0, |x| x as u8);
+    put_u16(buf, 38, 0);
+    let goal = a.trip.map_or([0.0; 2], |t| t.goal);
+    put_f64(buf, 40, goal[0]);
+    put_f64(buf, 48, goal[1]);
 }
 
 /// Decode an action: its tick and the action (the payload copied out).
@@ -357,6 +362,21 @@ pub fn read_action_into(buf: &[u8], out: &mut Action, spare: &mut Vec<u8>) -> Re
                 .ok_or(WireError::Field("color"))?,
         ),
     };
+    let trip = match get::<1>(buf, 36)?[0] {
+        0 => None,
+        k => {
+            let kind = TripKind::from_code(k).ok_or(WireError::Field("trip"))?;
+            let goal = [get_f64(buf, 40)?, get_f64(buf, 48)?];
+            if !goal.iter().all(|v| v.is_finite()) {
+                return Err(WireError::Field("trip goal"));
+            }
+            Some(Trip { kind, goal })
+        }
+    };
+    let abandon = match get::<1>(buf, 37)?[0] {
+        0 => None,
+        k => Some(Abandon::from_code(k).ok_or(WireError::Field("abandon"))?),
+    };
     let payload = if len == NO_MESSAGE {
         None
     } else {
@@ -382,7 +402,7 @@ pub fn read_action_into(buf: &[u8], out: &mut Action, spare: &mut Vec<u8>) -> Re
             None
         }
     };
-    *out = Action { wheels_rad_s, status, message, found_spot, invalid_rx, color };
+    *out = Action { wheels_rad_s, status, message, found_spot, invalid_rx, color, trip, abandon };
     Ok(tick)
 }
 
@@ -450,6 +470,8 @@ mod tests {
             found_spot: true,
             invalid_rx: 2,
             color: Some(Color::Green),
+            trip: Some(Trip { kind: TripKind::Charger, goal: [0.25, 2.75] }),
+            abandon: Some(Abandon::Deadline),
         };
         let mut buf = vec![0u8; action_len(&a)];
         write_action(&mut buf, 42, &a);
@@ -472,6 +494,17 @@ mod tests {
         put_u32(&mut buf, 28, NO_MESSAGE);
         put_u32(&mut buf, 32, 3);
         assert!(read_action(&buf).is_err(), "unknown color");
+        put_u32(&mut buf, 32, 0);
+        buf[36] = 9;
+        assert_eq!(read_action(&buf).err(), Some(WireError::Field("trip")));
+        buf[36] = 1;
+        put_f64(&mut buf, 40, f64::NAN);
+        assert_eq!(read_action(&buf).err(), Some(WireError::Field("trip goal")));
+        put_f64(&mut buf, 40, 1.0);
+        buf[37] = 5;
+        assert_eq!(read_action(&buf).err(), Some(WireError::Field("abandon")));
+        buf[37] = 1;
+        assert!(read_action(&buf).is_ok());
     }
 
     proptest::proptest! {

@@ -41,12 +41,25 @@
 //!   while (the working part of the battery, W3) and then left, so coverage at the end alone
 //!   says little.
 //! - *all spots found tick*: the tick by which every spot had been announced as found.
+//!
+//! Trips (ours, to check that robots get where they decide to go): a worker walking to a spot
+//! it chose (W5-W7), a worker going to a charger (W3, W7), a courier going to a station (C2,
+//! K2). Agents announce the trip they are on and its goal (as they announce their status); the
+//! world judges from the true positions. A trip *reached* its goal if the agent was truly there
+//! at some tick of it (inside the spot that holds the goal, within the charger's radius, where
+//! it and the station hear each other), whatever it did next (a full spot is given up at the
+//! spot: reached). Otherwise it ended *redirected* (the controller changed its plan on news: the
+//! spot filled, W7; a spot on the way, W6; the battery, W3), *timed out* (W7's deadline), *not
+//! reached* (ended with no reason), *failed* (the agent failed), or was unfinished at the end:
+//! *overdue* past the W7 deadline applied to the straight distance from where it began
+//! (`method.trip_deadline_*`), else *in progress*. *Reached %* = reached / (reached + timed
+//! out + not reached + overdue): the trips that ended for navigation's sake.
 
 use serde::{Deserialize, Serialize};
 
 use crate::radio::RadioCounters;
 use crate::scenario::{AgentRef, Color, Method, Role, Scenario};
-use crate::world::{Event, Status, World};
+use crate::world::{Event, Status, TripKind, TripOutcome, World};
 
 /// What became of a worker (see the definitions above).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -167,6 +180,40 @@ pub struct FaultRecord {
     pub detected_tick: u64,
 }
 
+/// Trips of one kind (see the definitions).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct TripStats {
+    pub started: u32,
+    pub reached: u32,
+    pub redirected: u32,
+    pub timed_out: u32,
+    pub not_reached: u32,
+    pub failed: u32,
+    /// Unfinished at the end of the run, past their deadline.
+    pub overdue: u32,
+    /// Unfinished at the end of the run, within their deadline.
+    pub in_progress: u32,
+    /// reached / (reached + timed out + not reached + overdue), percent.
+    pub reached_pct: Option<f64>,
+    /// Mean length of the trips that reached their goal, in ticks.
+    pub mean_ticks_reached: Option<f64>,
+}
+
+/// Trips by where they go.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Trips {
+    /// Workers to a spot chosen from their table (W5-W7).
+    pub to_spot: TripStats,
+    /// Workers to a charger (W3, W7).
+    pub to_charger: TripStats,
+    /// Couriers to a station (C2, K2).
+    pub to_station: TripStats,
+    /// All kinds together.
+    pub all: TripStats,
+}
+
 /// How fast the run went (not part of the deterministic result).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -220,6 +267,8 @@ pub struct RunResult {
     pub energy: Energy,
     pub collisions: u64,
     pub radio: RadioResult,
+    #[serde(default)]
+    pub trips: Trips,
     pub faults: Vec<FaultRecord>,
     pub trajectory_hash: String,
     pub perf: Perf,
@@ -268,6 +317,11 @@ pub struct Recorder {
     /// Sum over the ticks ≥ T of the filled share of places, and the number of those ticks.
     fill_sum: f64,
     fill_ticks: u64,
+    /// Per trip kind (spot, charger, station): the counts so far, and the reached trips' ticks.
+    trip_counts: [TripStats; 3],
+    trip_ticks: [u64; 3],
+    /// Per agent: the trip it is on (its kind and the tick it is overdue from).
+    active_trip: Vec<Option<(TripKind, u64)>>,
     faults: Vec<FaultRecord>,
     /// The tick's events, drained from the world (kept to reuse its buffer).
     scratch: Vec<Event>,
@@ -305,6 +359,9 @@ impl Recorder {
             idle_robot_ticks: 0,
             fill_sum: 0.0,
             fill_ticks: 0,
+            trip_counts: [TripStats::default(); 3],
+            trip_ticks: [0; 3],
+            active_trip: vec![None; n],
             faults: Vec::new(),
             scratch: Vec::with_capacity(crate::world::EVENTS_PER_AGENT * n),
         }
@@ -327,13 +384,7 @@ impl Recorder {
     }
 
     pub fn observe(&mut self, e: &Event) {
-        let tick = match *e {
-            Event::Status { tick, .. }
-            | Event::Found { tick, .. }
-            | Event::Collision { tick, .. }
-            | Event::Failed { tick, .. } => tick,
-        };
-        if tick >= self.threshold {
+        if e.tick() >= self.threshold {
             self.cross_threshold();
         }
         match *e {
@@ -379,6 +430,25 @@ impl Recorder {
                 }
             }
             Event::Collision { .. } => {}
+            Event::TripStarted { agent, to, deadline, .. } => {
+                self.active_trip[agent as usize] = Some((to, deadline));
+                self.trip_counts[trip_index(to)].started += 1;
+            }
+            Event::TripEnded { agent, to, outcome, ticks, .. } => {
+                self.active_trip[agent as usize] = None;
+                let k = trip_index(to);
+                let c = &mut self.trip_counts[k];
+                match outcome {
+                    TripOutcome::Reached => {
+                        c.reached += 1;
+                        self.trip_ticks[k] += ticks;
+                    }
+                    TripOutcome::Redirected => c.redirected += 1,
+                    TripOutcome::TimedOut => c.timed_out += 1,
+                    TripOutcome::NotReached => c.not_reached += 1,
+                    TripOutcome::Failed => c.failed += 1,
+                }
+            }
             Event::Failed { tick, agent, planned } => {
                 let a = agent as usize;
                 self.alive[a] = false;
@@ -507,6 +577,42 @@ impl Recorder {
         }
     }
 
+    /// The trips, as of tick `now` (trips still under way are overdue from their deadline on).
+    pub fn trips(&self, now: u64) -> Trips {
+        let mut counts = self.trip_counts;
+        let ticks = self.trip_ticks;
+        for &(kind, deadline) in self.active_trip.iter().flatten() {
+            let c = &mut counts[trip_index(kind)];
+            if now >= deadline {
+                c.overdue += 1;
+            } else {
+                c.in_progress += 1;
+            }
+        }
+        let mut all = TripStats::default();
+        for c in &counts {
+            all.started += c.started;
+            all.reached += c.reached;
+            all.redirected += c.redirected;
+            all.timed_out += c.timed_out;
+            all.not_reached += c.not_reached;
+            all.failed += c.failed;
+            all.overdue += c.overdue;
+            all.in_progress += c.in_progress;
+        }
+        let total_ticks: u64 = ticks.iter().sum();
+        let finish = |c: &mut TripStats, ticks: u64| {
+            let judged = c.reached + c.timed_out + c.not_reached + c.overdue;
+            c.reached_pct = (judged > 0).then(|| 100.0 * f64::from(c.reached) / f64::from(judged));
+            c.mean_ticks_reached = (c.reached > 0).then(|| ticks as f64 / f64::from(c.reached));
+        };
+        for (c, t) in counts.iter_mut().zip(ticks) {
+            finish(c, t);
+        }
+        finish(&mut all, total_ticks);
+        Trips { to_spot: counts[0], to_charger: counts[1], to_station: counts[2], all }
+    }
+
     /// The failures seen, in order.
     pub fn faults(&self) -> &[FaultRecord] {
         &self.faults
@@ -554,10 +660,19 @@ impl Recorder {
             },
             collisions: counters.collisions,
             radio: world.radio_counters().into(),
+            trips: self.trips(world.tick()),
             faults: self.faults.clone(),
             trajectory_hash: format!("{:016x}", world.trajectory_hash()),
             perf: Perf::default(),
         }
+    }
+}
+
+fn trip_index(kind: TripKind) -> usize {
+    match kind {
+        TripKind::Spot => 0,
+        TripKind::Charger => 1,
+        TripKind::Station => 2,
     }
 }
 

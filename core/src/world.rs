@@ -64,6 +64,87 @@ impl Status {
     }
 }
 
+/// What a trip goes to: a chosen spot (PAPER W5-W7), a charger (W3, W7), a station (C2, K2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[repr(u8)]
+pub enum TripKind {
+    Spot = 1,
+    Charger = 2,
+    Station = 3,
+}
+
+impl TripKind {
+    pub fn from_code(c: u8) -> Option<Self> {
+        Some(match c {
+            1 => TripKind::Spot,
+            2 => TripKind::Charger,
+            3 => TripKind::Station,
+            _ => return None,
+        })
+    }
+}
+
+/// A trip an agent announces it is on (for the trips measure: the world judges from the true
+/// positions whether it got there).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Trip {
+    pub kind: TripKind,
+    /// Where the agent believes its goal is (a spot's estimated centre, a charger, a station).
+    pub goal: [f64; 2],
+}
+
+/// Why a controller ended its trip this tick without (as it believes) getting there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[repr(u8)]
+pub enum Abandon {
+    /// It learned something that changed its plan: the spot filled (W7), a better one on the
+    /// way (W6), the battery (W3).
+    Redirected = 1,
+    /// The trip took too long (W7's deadline).
+    Deadline = 2,
+}
+
+impl Abandon {
+    pub fn from_code(c: u8) -> Option<Self> {
+        Some(match c {
+            1 => Abandon::Redirected,
+            2 => Abandon::Deadline,
+            _ => return None,
+        })
+    }
+}
+
+/// How a trip ended, as the world saw it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TripOutcome {
+    /// The agent truly got to its goal (whatever it then did there).
+    Reached,
+    /// Ended by the controller for a reason other than navigation, before getting there.
+    Redirected,
+    /// Ended by the controller's deadline before getting there.
+    TimedOut,
+    /// Ended without getting there and without a reason.
+    NotReached,
+    /// The agent failed on the way.
+    Failed,
+}
+
+/// Two announced goals of one kind this close are the same trip (a row's estimate may be
+/// replaced by another robot's on the way; spots are a side, 30 cm, apart).
+pub const SAME_GOAL_M: f64 = 0.15;
+
+/// An agent's trip in progress, as the world tracks it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ActiveTrip {
+    kind: TripKind,
+    goal: Vec2,
+    start: u64,
+    reached: bool,
+}
+
 /// One agent's command for one tick.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Action {
@@ -80,6 +161,10 @@ pub struct Action {
     /// The color a worker forages for (PAPER W1, D1), announced for recordings and viewers
     /// only: no metric reads it.
     pub color: Option<Color>,
+    /// The trip the agent is on this tick, if any.
+    pub trip: Option<Trip>,
+    /// Set in the tick a controller ends its trip without getting there, with why.
+    pub abandon: Option<Abandon>,
 }
 
 /// What one agent senses at the start of a tick.
@@ -213,6 +298,24 @@ pub enum Event {
     Found { tick: u64, agent: u32, spot: u16 },
     /// An agent failed (PAPER F1): planned (a scheduled fault) or detected.
     Failed { tick: u64, agent: u32, planned: bool },
+    /// An agent began a trip; it would be overdue from `deadline` on (the W7 rule applied to
+    /// the straight distance from where it was).
+    TripStarted { tick: u64, agent: u32, to: TripKind, deadline: u64 },
+    /// An agent's trip ended after `ticks` ticks.
+    TripEnded { tick: u64, agent: u32, to: TripKind, outcome: TripOutcome, ticks: u64 },
+}
+
+impl Event {
+    pub fn tick(&self) -> u64 {
+        match *self {
+            Event::Status { tick, .. }
+            | Event::Collision { tick, .. }
+            | Event::Found { tick, .. }
+            | Event::Failed { tick, .. }
+            | Event::TripStarted { tick, .. }
+            | Event::TripEnded { tick, .. } => tick,
+        }
+    }
 }
 
 /// Static facts about one agent.
@@ -226,6 +329,8 @@ pub struct AgentInfo {
     pub max_wheel_rad_s: f64,
     /// Battery capacity in ticks; infinite for couriers and stations.
     pub battery_ticks: f64,
+    /// Cruise speed (trips' deadlines); 0 for stations.
+    pub speed_mps: f64,
 }
 
 /// One agent's physical state.
@@ -283,6 +388,8 @@ pub struct World {
     stepper: Stepper,
     /// The run's planned failures, in tick order (PAPER F1).
     planned: Vec<(u64, usize)>,
+    /// Per agent, the trip it is on.
+    trips: Vec<Option<ActiveTrip>>,
 }
 
 const HASH_SEED: u64 = 0xcbf2_9ce4_8422_2325;
@@ -320,6 +427,7 @@ impl World {
                     receive_range_m: 0.0,
                     max_wheel_rad_s: sc.robot.max_wheel_speed_rad_s,
                     battery_ticks: sc.workers.battery_ticks(),
+                    speed_mps: sc.workers.speed_mps,
                 },
                 Role::Courier => AgentInfo {
                     agent,
@@ -327,6 +435,7 @@ impl World {
                     receive_range_m: 0.0,
                     max_wheel_rad_s: courier_wheel,
                     battery_ticks: f64::INFINITY,
+                    speed_mps: sc.couriers.speed_mps,
                 },
                 Role::Station => AgentInfo {
                     agent,
@@ -334,6 +443,7 @@ impl World {
                     receive_range_m: stations.iter().find(|s| s.id == agent.id).map_or(0.0, |s| s.receive_range_m),
                     max_wheel_rad_s: 0.0,
                     battery_ticks: f64::INFINITY,
+                    speed_mps: 0.0,
                 },
             })
             .collect();
@@ -402,6 +512,7 @@ impl World {
             .filter_map(|f| info.iter().position(|a| a.agent == f.target).map(|i| (f.tick, i)))
             .collect();
         let mut world = World {
+            trips: vec![None; n],
             planned,
             scenario,
             method,
@@ -485,6 +596,88 @@ impl World {
             b.alive = false;
             b.wheels_rad_s = [0.0; 2];
             self.events.push(Event::Failed { tick: self.tick, agent: agent as u32, planned });
+            if let Some(t) = self.trips[agent].take() {
+                self.end_trip(agent, t, TripOutcome::Failed);
+            }
+        }
+    }
+
+    /// Whether agent `i` truly is at the goal of trip `t` now: inside the spot that contains
+    /// the goal (within [`SAME_GOAL_M`] of it if no spot does), within the radius of the
+    /// charger nearest to it, or where the station nearest to it and the agent hear each other.
+    fn at_goal(&self, i: usize, t: &ActiveTrip) -> bool {
+        let pos = self.bodies[i].pos;
+        let sc = &self.scenario;
+        match t.kind {
+            TripKind::Spot => match self.spot_at(t.goal) {
+                Some(s) => sc.spots[usize::from(s)].rect.contains(pos),
+                None => (pos - t.goal).norm() <= SAME_GOAL_M,
+            },
+            TripKind::Charger => sc
+                .chargers
+                .iter()
+                .min_by(|a, b| (a.center - t.goal).norm().total_cmp(&(b.center - t.goal).norm()))
+                .is_some_and(|c| (c.center - pos).norm() <= c.radius_m),
+            TripKind::Station => sc
+                .stations_for(self.method)
+                .min_by(|a, b| (a.center - t.goal).norm().total_cmp(&(b.center - t.goal).norm()))
+                .is_some_and(|st| {
+                    let both_ways = st.range_m.min(self.info[i].radio_range_m.max(st.receive_range_m));
+                    (st.center - pos).norm() <= both_ways
+                }),
+        }
+    }
+
+    fn end_trip(&mut self, agent: usize, t: ActiveTrip, outcome: TripOutcome) {
+        self.events.push(Event::TripEnded {
+            tick: self.tick,
+            agent: agent as u32,
+            to: t.kind,
+            outcome,
+            ticks: self.tick - t.start,
+        });
+    }
+
+    /// Follow agent `i`'s announced trip: note when it is at its goal, end the trip it gave
+    /// up or finished, start the one it announces.
+    fn track_trip(&mut self, i: usize, trip: Option<Trip>, abandon: Option<Abandon>) {
+        if let Some(t) = self.trips[i]
+            && !t.reached
+            && self.at_goal(i, &t)
+            && let Some(active) = self.trips[i].as_mut()
+        {
+            active.reached = true;
+        }
+        let same = match (self.trips[i], trip) {
+            (Some(t), Some(n)) => t.kind == n.kind && (t.goal - Vec2::new(n.goal[0], n.goal[1])).norm() < SAME_GOAL_M,
+            _ => false,
+        };
+        if same {
+            return;
+        }
+        if let Some(t) = self.trips[i].take() {
+            let outcome = match (t.reached, abandon) {
+                (true, _) => TripOutcome::Reached,
+                (false, Some(Abandon::Redirected)) => TripOutcome::Redirected,
+                (false, Some(Abandon::Deadline)) => TripOutcome::TimedOut,
+                (false, None) => TripOutcome::NotReached,
+            };
+            self.end_trip(i, t, outcome);
+        }
+        if let Some(n) = trip
+            && n.goal.iter().all(|v| v.is_finite())
+        {
+            let goal = Vec2::new(n.goal[0], n.goal[1]);
+            let a = &self.info[i];
+            let distance = (goal - self.bodies[i].pos).norm();
+            let deadline = self.scenario.method.trip_deadline.at(
+                self.tick,
+                distance,
+                a.speed_mps,
+                self.scenario.framework.control_period_s,
+            );
+            self.trips[i] = Some(ActiveTrip { kind: n.kind, goal, start: self.tick, reached: false });
+            self.events.push(Event::TripStarted { tick: self.tick, agent: i as u32, to: n.kind, deadline });
         }
     }
 
@@ -605,6 +798,11 @@ impl World {
                 && let Some(spot) = spot
             {
                 self.events.push(Event::Found { tick, agent: i as u32, spot });
+            }
+        }
+        for (i, a) in actions.iter().enumerate().take(self.bodies.len()) {
+            if self.bodies[i].alive && (a.trip.is_some() || self.trips[i].is_some()) {
+                self.track_trip(i, a.trip, a.abandon);
             }
         }
     }

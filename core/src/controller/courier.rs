@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::rng::Rng;
 use crate::scenario::{Method, Scenario};
 use crate::table::Table;
-use crate::world::{Action, Inbox, Sensors, Status};
+use crate::world::{Action, Inbox, Sensors, Status, Trip, TripKind};
 
 use super::nav::{Drive, Navigator, distance};
 use super::walk::RandomWalk;
@@ -52,6 +52,7 @@ impl CourierParams {
                 axle_m: sc.robot.axle_m,
                 period_s: sc.framework.control_period_s,
                 cruise_rad_s: sc.couriers.speed_mps / sc.robot.wheel_radius_m,
+                sensor_range_m: sc.robot.proximity_range_m,
             },
             range_m: sc.radio.courier_range_m,
             stations: sc
@@ -129,9 +130,12 @@ impl Courier {
         }
         action.wheels_rad_s = match self.mode {
             Mode::Roaming => self.walk.step(s, &mut self.rng),
-            Mode::ToStation { station } => self.nav.step(s, self.p.stations[station].0, &self.p.drive, &mut self.rng),
+            Mode::ToStation { station } => self.nav.step(s, self.p.stations[station].0, &self.p.drive),
             Mode::AtStation { .. } => [0.0; 2],
         };
+        if let Mode::ToStation { station } = self.mode {
+            action.trip = Some(Trip { kind: TripKind::Station, goal: self.p.stations[station].0 });
+        }
         if flood && !self.table.is_empty() {
             action.message = Some(self.heard.encode(&self.table));
         }

@@ -3,10 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::wrap_angle;
-use crate::rng::Rng;
 use crate::world::Sensors;
-
-use super::walk::avoidance;
 
 /// What a controller knows of its own drive: enough to turn by an exact angle in one tick.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -16,6 +13,8 @@ pub struct Drive {
     pub period_s: f64,
     /// Cruise wheel speed, rad/s.
     pub cruise_rad_s: f64,
+    /// The IR proximity sensors' range: a reading at it means nothing seen.
+    pub sensor_range_m: f64,
 }
 
 impl Drive {
@@ -48,32 +47,333 @@ pub fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
 
-/// Goal-seeking with avoidance: turn away from what the front sensors see, then go straight
-/// for a random short escape, then head for the goal again.
+/// A front sensor closer than this (from the body's edge) means the way ahead is blocked.
+const BLOCKED_M: f64 = 0.03;
+/// The distance kept from a followed boundary, from the body's edge.
+const KEEP_M: f64 = 0.02;
+/// Within this of the line to the goal counts as on it (a crossing between ticks counts too).
+const ON_LINE_M: f64 = 0.025;
+/// Leaving a boundary needs the goal this much nearer than where it was met.
+const PROGRESS_M: f64 = 0.02;
+/// Ticks without sensing the followed boundary after which it is taken to be gone (a robot
+/// that moved away); long enough to round the end of a wall.
+const LOST_TICKS: u32 = 20;
+/// Ticks of following one boundary before trying the other way round it.
+const FOLLOW_TICKS: u64 = 200;
+/// A tick in which the robot, driving forward, moved less than this share of what its wheels
+/// would carry it is a stalled tick: it is pressed against something its rays do not see (the
+/// end of a thin wall between two sensors).
+const STALL_SHARE: f64 = 0.25;
+/// Stalled ticks in a row that make it back away.
+const STALL_TICKS: u32 = 2;
+/// Ticks spent backing away from a stall.
+const BACK_TICKS: u64 = 4;
+
+/// How the navigator is moving.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+enum Nav {
+    /// Heading for the goal along the line from `from` (where this leg began).
+    Seek { from: [f64; 2] },
+    /// Following a boundary kept on `side` (+1 left, -1 right), met at distance `hit_m` from
+    /// the goal while on the line from `from`; `offset` is the last signed distance from that
+    /// line, to notice a crossing between two ticks.
+    Follow { side: f64, hit_m: f64, from: [f64; 2], since: u64, lost: u32, offset: f64 },
+}
+
+/// Goal-seeking for a blind robot (PAPER E3: IR proximity sensors, GPS and compass only), in
+/// the manner of Bug2 (Lumelsky and Stepanov): head for the goal along a line; when something
+/// blocks the way, follow its boundary, keeping it on one side with the IR sensors, until the
+/// robot is back on the line nearer the goal than where it met the boundary; then head for the
+/// goal again along a new line from there. A boundary that disappears (another robot moving
+/// away) ends the following; one followed too long is tried the other way round. A robot that
+/// drives forward and does not move (GPS) is pressed against something its rays miss: it backs
+/// away, turning from the boundary, and goes on. The state is plain data with its deadlines
+/// (`../STYLE.md` 3).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Navigator {
-    avoiding: Option<f64>,
-    escape_until: u64,
+    goal: Option<[f64; 2]>,
+    nav: Option<Nav>,
+    /// Where the robot was last tick, and how far its wheels should have carried it since.
+    last: Option<([f64; 2], f64)>,
+    stalled: u32,
+    /// Backing away from a stall until this tick, turning this way (+1 left).
+    back: Option<(u64, f64)>,
+}
+
+/// Signed distance from `p` to the line from `a` to `b` (positive to its left; the distance
+/// to `b` if they coincide).
+fn line_offset(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len = (dx * dx + dy * dy).sqrt();
+    if len < 1e-9 {
+        return distance(p, b);
+    }
+    (dx * (p[1] - a[1]) - dy * (p[0] - a[0])) / len
 }
 
 impl Navigator {
-    pub fn step(&mut self, s: &Sensors, goal: [f64; 2], drive: &Drive, rng: &mut Rng) -> [f64; 2] {
-        if let Some(sign) = avoidance(s) {
-            let sign = *self.avoiding.get_or_insert(sign);
-            return [-sign * drive.cruise_rad_s, sign * drive.cruise_rad_s];
+    pub fn step(&mut self, s: &Sensors, goal: [f64; 2], drive: &Drive) -> [f64; 2] {
+        if self.goal != Some(goal) {
+            *self = Navigator { goal: Some(goal), ..Navigator::default() };
         }
-        if self.avoiding.take().is_some() {
-            self.escape_until = s.tick + 3 + rng.below(10);
+        let pos = s.gps_m;
+        // Stalled: the wheels drove forward and the robot did not move.
+        if let Some((was, expected)) = self.last
+            && expected > 1e-6
+        {
+            self.stalled = if distance(was, pos) < STALL_SHARE * expected { self.stalled + 1 } else { 0 };
         }
-        if s.tick < self.escape_until {
-            return drive.forward();
+        if self.stalled >= STALL_TICKS && self.back.is_none() {
+            self.stalled = 0;
+            let turn = match self.nav {
+                Some(Nav::Follow { side, .. }) => -side,
+                _ => {
+                    // Unseen ahead: follow it from here, on the side the rays see more of.
+                    let p = &s.proximity_m;
+                    let side = if p[5].min(p[6]).min(p[7]) < p[0].min(p[1]).min(p[2]) { 1.0 } else { -1.0 };
+                    let from = match self.nav {
+                        Some(Nav::Seek { from }) => from,
+                        _ => pos,
+                    };
+                    let offset = line_offset(pos, from, goal);
+                    self.nav =
+                        Some(Nav::Follow { side, hit_m: distance(pos, goal), from, since: s.tick, lost: 0, offset });
+                    -side
+                }
+            };
+            self.back = Some((s.tick + BACK_TICKS, turn));
         }
-        let err = Drive::bearing(s, goal);
-        if err.abs() > 0.5 {
-            drive.turn_by(err)
+        let wheels = match self.back {
+            Some((until, turn)) if s.tick < until => {
+                let w = 0.5 * drive.cruise_rad_s;
+                [-w - w * turn, -w + w * turn]
+            }
+            _ => {
+                self.back = None;
+                self.drive(s, goal, drive)
+            }
+        };
+        let forward = drive.wheel_radius_m * (wheels[0] + wheels[1]) / 2.0 * drive.period_s;
+        self.last = Some((pos, forward.max(0.0)));
+        wheels
+    }
+
+    fn drive(&mut self, s: &Sensors, goal: [f64; 2], drive: &Drive) -> [f64; 2] {
+        let pos = s.gps_m;
+        let p = &s.proximity_m;
+        let nav = *self.nav.get_or_insert(Nav::Seek { from: pos });
+        match nav {
+            Nav::Seek { from } => {
+                // Face the goal first (turning on the spot is always possible); only then is
+                // what the front rays see in the way.
+                let err = Drive::bearing(s, goal);
+                if err.abs() > 0.5 {
+                    return drive.turn_by(err);
+                }
+                let right = p[0].min(p[1]);
+                let left = p[7].min(p[6]);
+                if right.min(left) < BLOCKED_M {
+                    // Turn away from the nearer side: the boundary stays on that side.
+                    let side = if right <= left { -1.0 } else { 1.0 };
+                    let offset = line_offset(pos, from, goal);
+                    self.nav =
+                        Some(Nav::Follow { side, hit_m: distance(pos, goal), from, since: s.tick, lost: 0, offset });
+                    return self.follow(s, side, drive);
+                }
+                let k = 0.8 * err;
+                [drive.cruise_rad_s * (1.0 - k), drive.cruise_rad_s * (1.0 + k)]
+            }
+            Nav::Follow { side, hit_m, from, since, lost, offset } => {
+                let d = distance(pos, goal);
+                // Bug2's leave rule: back on the line (or across it since the last tick), nearer
+                // than the hit point, the way to the goal turning away from the boundary and
+                // clear ahead.
+                let now = line_offset(pos, from, goal);
+                let on_line = now.abs() < ON_LINE_M || now.signum() != offset.signum();
+                let err = Drive::bearing(s, goal);
+                let clear = p[0].min(p[7]) >= BLOCKED_M;
+                if on_line && d < hit_m - PROGRESS_M && err * side <= 0.0 && clear {
+                    self.nav = Some(Nav::Seek { from: pos });
+                    return self.drive(s, goal, drive);
+                }
+                let sees = |k: usize| p[k] < drive.sensor_range_m - 1e-9;
+                let touching = if side > 0.0 { sees(4) || sees(5) || sees(6) } else { sees(1) || sees(2) || sees(3) }
+                    || sees(0)
+                    || sees(7);
+                let lost = if touching { 0 } else { lost + 1 };
+                if lost > LOST_TICKS {
+                    self.nav = Some(Nav::Seek { from: pos });
+                    return self.drive(s, goal, drive);
+                }
+                if s.tick.saturating_sub(since) > FOLLOW_TICKS {
+                    // Round the other way, as if the boundary had just been met here.
+                    self.nav =
+                        Some(Nav::Follow { side: -side, hit_m: d, from: pos, since: s.tick, lost: 0, offset: 0.0 });
+                    return self.follow(s, -side, drive);
+                }
+                self.nav = Some(Nav::Follow { side, hit_m, from, since, lost, offset: now });
+                self.follow(s, side, drive)
+            }
+        }
+    }
+
+    /// Keep a boundary on `side` at about [`KEEP_M`]: turn away on the spot when blocked ahead,
+    /// bend away when too close, bend towards it when too far (and round its corners when it
+    /// falls behind), else straight on.
+    fn follow(&self, s: &Sensors, side: f64, drive: &Drive) -> [f64; 2] {
+        let p = &s.proximity_m;
+        let w = drive.cruise_rad_s;
+        // Sensors on the followed side: the diagonal and the side.
+        let (diag, beside) = if side > 0.0 { (p[6], p[5]) } else { (p[1], p[2]) };
+        let front = p[0].min(p[7]);
+        // Wheels bending towards the boundary (k > 0) or away from it (k < 0): the wheel on
+        // the inside of the bend slows to (1 - 2|k|) of cruise.
+        let bend = |k: f64| {
+            let slow = w * (1.0 - 2.0 * k.abs());
+            if (side > 0.0) == (k > 0.0) { [slow, w] } else { [w, slow] }
+        };
+        if front < BLOCKED_M || diag < 0.7 * KEEP_M {
+            // Blocked: turn away from the boundary on the spot.
+            return if side > 0.0 { [w, -w] } else { [-w, w] };
+        }
+        let near = beside.min(diag * std::f64::consts::FRAC_1_SQRT_2);
+        if near < 0.8 * KEEP_M {
+            bend(-0.2)
+        } else if near > 1.6 * KEEP_M {
+            // Too far, or the boundary fell behind (a corner): bend round towards it.
+            bend(0.35)
         } else {
-            let k = 0.8 * err;
-            [drive.cruise_rad_s * (1.0 - k), drive.cruise_rad_s * (1.0 + k)]
+            [w, w]
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::geometry::Vec2;
+    use crate::scenario::{Method, Scenario};
+    use crate::world::{Action, Delivery, World};
+
+    /// The paper scenarios' arena: two north-south walls and an east-west one, with `n` robots.
+    fn walled(n: usize) -> Arc<Scenario> {
+        let text = format!(
+            r#"
+[framework]
+seed = 1
+[arena]
+width_m = 3.0
+height_m = 3.0
+[[obstacles]]
+center_m = [1.0, 1.5]
+size_m = [0.05, 0.6]
+[[obstacles]]
+center_m = [2.0, 1.5]
+size_m = [0.05, 0.6]
+[[obstacles]]
+center_m = [1.5, 1.05]
+size_m = [0.5, 0.05]
+[workers]
+count = {n}
+"#
+        );
+        Arc::new(Scenario::from_toml(&text, "walled.toml").expect("valid"))
+    }
+
+    fn drive_of(sc: &Scenario) -> Drive {
+        Drive {
+            wheel_radius_m: sc.robot.wheel_radius_m,
+            axle_m: sc.robot.axle_m,
+            period_s: sc.framework.control_period_s,
+            cruise_rad_s: 0.1 / sc.robot.wheel_radius_m,
+            sensor_range_m: sc.robot.proximity_range_m,
+        }
+    }
+
+    /// Ticks robot 0 takes from `start` (heading `heading`) to within 5 cm of `goal`, if it
+    /// gets there within `max` ticks.
+    fn ticks_to(start: [f64; 2], heading: f64, goal: [f64; 2], max: u64) -> Option<u64> {
+        let sc = walled(1);
+        let mut world = World::new(Arc::clone(&sc), Method::Static);
+        world.place(0, Vec2::new(start[0], start[1]), heading);
+        let drive = drive_of(&sc);
+        let mut nav = Navigator::default();
+        let (mut sensors, mut delivery) = (Vec::new(), Delivery::default());
+        for t in 0..max {
+            world.sense_all(&mut sensors);
+            if distance(sensors[0].gps_m, goal) < 0.05 {
+                return Some(t);
+            }
+            let wheels = nav.step(&sensors[0], goal, &drive);
+            world.step(&[Action { wheels_rad_s: wheels, ..Action::default() }], &mut delivery);
+        }
+        None
+    }
+
+    #[test]
+    fn bug2_goes_round_the_walls_that_trapped_robots() {
+        // Starts pinned against a wall's far side, goals straight behind it: the cases the
+        // old turn-and-escape navigation never got out of (the nest on the west wall, a spot
+        // behind a wall).
+        let cases = [
+            ([1.07, 1.5], std::f64::consts::PI, [0.2, 1.5]),
+            ([2.07, 1.5], std::f64::consts::PI, [0.2, 1.5]),
+            ([2.07, 1.45], std::f64::consts::PI, [1.5, 1.5]),
+            ([0.93, 1.5], 0.0, [2.6, 1.5]),
+            ([1.5, 1.12], -std::f64::consts::FRAC_PI_2, [1.5, 0.45]),
+            ([1.5, 0.98], std::f64::consts::FRAC_PI_2, [1.5, 2.5]),
+            ([1.63, 1.13], 2.5, [0.2, 1.5]),
+            ([1.5, 1.5], 0.0, [2.45, 0.6]),
+        ];
+        for (start, heading, goal) in cases {
+            // Straight-line ticks x 3 plus a minute: the W7 deadline of the scenarios.
+            let budget = (3.0 * distance(start, goal) / (0.1 * 0.256) + 60.0 / 0.256) as u64;
+            let took = ticks_to(start, heading, goal, budget);
+            assert!(took.is_some(), "from {start:?} to {goal:?}: not there in {budget} ticks");
+        }
+    }
+
+    #[test]
+    fn bug2_reaches_the_nest_and_every_spot_from_everywhere_in_the_paper_arena() {
+        // Starts on a 25 cm lattice over the whole arena (clear of the walls), each heading a
+        // different way; goals: the nest on the west wall and the six spots' centres.
+        let goals = [[0.2, 1.5], [0.55, 0.55], [1.55, 0.45], [2.45, 0.6], [0.6, 2.45], [1.5, 2.5], [2.4, 2.4]];
+        let sc = walled(1);
+        let (mut tried, mut missed) = (0, Vec::new());
+        for i in 0..11 {
+            for j in 0..11 {
+                let start = [0.25 + 0.25 * f64::from(i), 0.25 + 0.25 * f64::from(j)];
+                if sc.obstacles.iter().any(|o| o.overlaps_disc(Vec2::new(start[0], start[1]), 0.06)) {
+                    continue;
+                }
+                for (k, goal) in goals.iter().enumerate() {
+                    let heading = f64::from(i * 7 + j * 3 + k as i32) * 0.7;
+                    let budget = (3.0 * distance(start, *goal) / (0.1 * 0.256) + 60.0 / 0.256) as u64;
+                    tried += 1;
+                    if ticks_to(start, heading, *goal, budget).is_none() {
+                        missed.push((start, *goal));
+                    }
+                }
+            }
+        }
+        assert!(tried > 700, "{tried} trips");
+        assert!(missed.is_empty(), "{} of {tried} trips missed their deadline: {missed:?}", missed.len());
+    }
+
+    #[test]
+    fn bug2_goes_straight_when_nothing_is_in_the_way() {
+        let took = ticks_to([0.5, 0.5], 0.0, [2.5, 0.5], 400).expect("gets there");
+        // 2 m at 0.1 m/s and 0.256 s a tick is 78 ticks straight.
+        assert!(took < 90, "{took} ticks for 2 m in the open");
+    }
+
+    #[test]
+    fn line_offset_is_the_signed_distance_to_the_line() {
+        assert!((line_offset([1.0, 1.0], [0.0, 0.0], [2.0, 0.0]) - 1.0).abs() < 1e-12, "left is positive");
+        assert!((line_offset([1.0, -0.5], [0.0, 0.0], [2.0, 0.0]) + 0.5).abs() < 1e-12);
+        assert!(line_offset([5.0, 0.0], [0.0, 0.0], [2.0, 0.0]).abs() < 1e-12, "the line, not the segment");
+        assert!((line_offset([1.0, 1.0], [2.0, 2.0], [2.0, 2.0]) - 2f64.sqrt()).abs() < 1e-12);
     }
 }

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use crate::rng::Rng;
 use crate::scenario::{ChaparWorkers, Color, Method, Scenario};
 use crate::table::{Row, Table};
-use crate::world::{Action, Inbox, Sensors, Status};
+use crate::world::{Abandon, Action, Inbox, Sensors, Status, Trip, TripKind};
 
 use super::nav::{Drive, Navigator, distance};
 use super::survey::{Survey, SurveyStep};
@@ -67,6 +67,7 @@ impl WorkerParams {
                 axle_m: sc.robot.axle_m,
                 period_s: sc.framework.control_period_s,
                 cruise_rad_s: w.speed_mps / sc.robot.wheel_radius_m,
+                sensor_range_m: sc.robot.proximity_range_m,
             },
             foraging_threshold_ticks: w.foraging_threshold_ticks,
             work_ticks: w.work_ticks,
@@ -88,11 +89,26 @@ impl WorkerParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 enum Mode {
     Foraging,
-    Surveying { survey: Survey, travelling_to: Option<usize> },
-    Travelling { row: usize, deadline: u64 },
-    Waiting { until: u64 },
-    Working { row: usize, since: u64 },
-    Returning,
+    Surveying {
+        survey: Survey,
+        travelling_to: Option<usize>,
+    },
+    Travelling {
+        row: usize,
+        deadline: u64,
+    },
+    Waiting {
+        until: u64,
+    },
+    Working {
+        row: usize,
+        since: u64,
+    },
+    /// To the charger nearest to where it set out from (its centre and radius).
+    Returning {
+        charger: [f64; 2],
+        radius: f64,
+    },
     Charging,
 }
 
@@ -117,6 +133,9 @@ pub struct Worker {
     /// Scratch: the table's rows in W5 order at the last decision.
     #[serde(skip)]
     order: Vec<usize>,
+    /// Set in a tick the worker ends its trip without getting there (for the trips measure).
+    #[serde(skip)]
+    abandon: Option<Abandon>,
     prev_ground: Option<Color>,
 }
 
@@ -176,6 +195,7 @@ impl Worker {
             // now, so that deciding allocates nothing.
             given_up: Vec::with_capacity(attempts),
             order: Vec::with_capacity(crate::table::MAX_ROWS),
+            abandon: None,
             prev_ground: None,
         }
     }
@@ -187,8 +207,24 @@ impl Worker {
             Mode::Surveying { .. } => Status::Surveying,
             Mode::Travelling { .. } => Status::Travelling,
             Mode::Working { .. } => Status::Working,
-            Mode::Returning => Status::Returning,
+            Mode::Returning { .. } => Status::Returning,
             Mode::Charging => Status::Charging,
+        }
+    }
+
+    /// The row of the spot the worker is on its way to (surveying another on the way included).
+    fn trip_row(&self) -> Option<usize> {
+        match self.mode {
+            Mode::Travelling { row, .. } | Mode::Surveying { travelling_to: Some(row), .. } => Some(row),
+            _ => None,
+        }
+    }
+
+    /// The trip the worker is on, as it announces it (for the trips measure).
+    pub fn trip(&self) -> Option<Trip> {
+        match self.mode {
+            Mode::Returning { charger, .. } => Some(Trip { kind: TripKind::Charger, goal: charger }),
+            _ => self.trip_row().map(|row| Trip { kind: TripKind::Spot, goal: self.table.rows()[row].center() }),
         }
     }
 
@@ -208,6 +244,8 @@ impl Worker {
         action.wheels_rad_s = self.act(s, entered, &mut action.found_spot);
         action.status = self.status();
         action.color = Some(self.color);
+        action.trip = self.trip();
+        action.abandon = self.abandon.take();
         // PAPER M4: flood the table periodically, staggered by id.
         if !self.table.is_empty() && super::flood_due(s.tick, self.p.id, self.p.flood_period_ticks) {
             action.message = Some(self.heard.encode(&self.table));
@@ -219,11 +257,15 @@ impl Worker {
         let pos = s.gps_m;
         // PAPER W3: when only the return part of the battery is left, go and recharge, whatever
         // the worker is doing (a worker leaves its spot, M2).
-        if !matches!(self.mode, Mode::Returning | Mode::Charging) && s.energy_ticks <= self.p.return_ticks as f64 {
+        if !matches!(self.mode, Mode::Returning { .. } | Mode::Charging) && s.energy_ticks <= self.p.return_ticks as f64
+        {
             if let Mode::Working { row, .. } = self.mode {
                 self.table.leave(row, s.tick);
             }
-            self.mode = Mode::Returning;
+            if self.trip_row().is_some() {
+                self.abandon = Some(Abandon::Redirected);
+            }
+            self.go_home(pos);
         }
         match self.mode.clone() {
             Mode::Foraging => {
@@ -266,11 +308,15 @@ impl Worker {
                     if r.needed > 0 {
                         return self.join(row, s);
                     }
-                    return self.give_up(row, s);
+                    return self.give_up(row, s, Abandon::Redirected);
                 }
-                // PAPER W7: the target filled before we arrived (we learned it from messages).
-                if r.needed == 0 || s.tick >= deadline {
-                    return self.give_up(row, s);
+                // PAPER W7: the target filled before we arrived (we learned it from messages),
+                // or the trip takes too long.
+                if r.needed == 0 {
+                    return self.give_up(row, s, Abandon::Redirected);
+                }
+                if s.tick >= deadline {
+                    return self.give_up(row, s, Abandon::Deadline);
                 }
                 // PAPER W6: another spot of our color on the way.
                 if let Some(c) = entered
@@ -279,7 +325,7 @@ impl Worker {
                 {
                     return w;
                 }
-                self.nav.step(s, r.center(), &self.p.drive, &mut self.rng)
+                self.nav.step(s, r.center(), &self.p.drive)
             }
             Mode::Waiting { until } => {
                 if let Some(c) = entered
@@ -297,7 +343,7 @@ impl Worker {
                 if s.tick.saturating_sub(since) >= self.p.work_ticks {
                     // PAPER W3, M2 (reading): the working part is spent: leave and recharge.
                     self.table.leave(row, s.tick);
-                    self.mode = Mode::Returning;
+                    self.go_home(pos);
                     return [0.0; 2];
                 }
                 let r = self.table.rows()[row];
@@ -313,13 +359,13 @@ impl Worker {
                     [0.0; 2]
                 }
             }
-            Mode::Returning => {
-                let (charger, radius) = self.nearest_charger(pos);
-                if distance(pos, charger) <= radius * 0.7 {
+            Mode::Returning { charger, radius } => {
+                // Inside the charger's area, a centimetre from its edge (W3).
+                if distance(pos, charger) <= (radius - 0.01).max(0.5 * radius) {
                     self.mode = Mode::Charging;
                     return [0.0; 2];
                 }
-                self.nav.step(s, charger, &self.p.drive, &mut self.rng)
+                self.nav.step(s, charger, &self.p.drive)
             }
             Mode::Charging => {
                 if s.energy_ticks >= self.p.battery_ticks - 0.5 {
@@ -383,6 +429,10 @@ impl Worker {
     }
 
     fn join(&mut self, row: usize, s: &Sensors) -> [f64; 2] {
+        if self.trip_row().is_some_and(|t| t != row) {
+            // PAPER W6: a spot on the way instead of the chosen one.
+            self.abandon = Some(Abandon::Redirected);
+        }
         self.table.join(row, s.tick); // PAPER M2
         self.mode = Mode::Working { row, since: s.tick };
         [0.0; 2]
@@ -397,14 +447,15 @@ impl Worker {
         match choice {
             Some(row) => {
                 self.mode = Mode::Travelling { row, deadline: self.deadline(s, row) };
-                self.nav.step(s, self.table.rows()[row].center(), &self.p.drive, &mut self.rng)
+                self.nav.step(s, self.table.rows()[row].center(), &self.p.drive)
             }
             None => self.failed_attempt(s),
         }
     }
 
     /// PAPER W7: leave a spot that filled, decide again, or after the limit go to recharge.
-    fn give_up(&mut self, row: usize, s: &Sensors) -> [f64; 2] {
+    fn give_up(&mut self, row: usize, s: &Sensors, why: Abandon) -> [f64; 2] {
+        self.abandon = Some(why);
         if !self.given_up.contains(&row) {
             self.given_up.push(row);
         }
@@ -414,7 +465,7 @@ impl Worker {
     fn failed_attempt(&mut self, s: &Sensors) -> [f64; 2] {
         self.attempts += 1;
         if self.attempts >= self.p.decision_attempts {
-            self.mode = Mode::Returning;
+            self.go_home(s.gps_m);
         } else {
             self.mode = Mode::Waiting { until: s.tick + self.p.retry_wait_ticks };
         }
@@ -428,12 +479,15 @@ impl Worker {
         self.p.trip_deadline.at(s.tick, d, self.p.speed_mps, self.p.drive.period_s)
     }
 
-    fn nearest_charger(&self, pos: [f64; 2]) -> ([f64; 2], f64) {
-        self.p
+    /// PAPER W3, W7: to the nearest charger (the nest or another), chosen once, from here.
+    fn go_home(&mut self, pos: [f64; 2]) {
+        let (charger, radius) = self
+            .p
             .chargers
             .iter()
             .copied()
             .min_by(|a, b| distance(a.0, pos).total_cmp(&distance(b.0, pos)))
-            .unwrap_or((pos, 1.0))
+            .unwrap_or((pos, 1.0));
+        self.mode = Mode::Returning { charger, radius };
     }
 }

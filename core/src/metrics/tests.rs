@@ -30,14 +30,8 @@ fn feed(r: &mut Recorder, events: &[Event]) {
 
 /// Feed events tick by tick, calling `end_tick` for every tick up to `last` inclusive.
 fn feed_ticks(r: &mut Recorder, events: &[Event], last: u64) {
-    let tick_of = |e: &Event| match *e {
-        Event::Status { tick, .. }
-        | Event::Found { tick, .. }
-        | Event::Collision { tick, .. }
-        | Event::Failed { tick, .. } => tick,
-    };
     for t in 0..=last {
-        for e in events.iter().filter(|e| tick_of(e) == t) {
+        for e in events.iter().filter(|e| e.tick() == t) {
             r.observe(e);
         }
         r.end_tick(t);
@@ -279,4 +273,49 @@ fn w8_the_fill_counts_a_spot_at_most_at_its_capacity() {
     feed_ticks(&mut r, &[work(1, 0, 0), work(1, 1, 0), work(1, 2, 0)], T);
     assert_eq!(r.coverage(&r.spot_results()).mean_fill_pct_after_threshold, Some(50.0));
     assert_eq!(recorder().coverage(&[]).mean_fill_pct_after_threshold, None, "no tick after T yet");
+}
+
+#[test]
+fn trips_are_counted_by_kind_and_unfinished_ones_judged_by_their_deadline() {
+    use crate::world::{TripKind, TripOutcome};
+    let start = |tick, agent, to, deadline| Event::TripStarted { tick, agent, to, deadline };
+    let end = |tick, agent, to, outcome, ticks| Event::TripEnded { tick, agent, to, outcome, ticks };
+    let mut r = recorder();
+    feed(
+        &mut r,
+        &[
+            start(0, 0, TripKind::Spot, 100),
+            end(40, 0, TripKind::Spot, TripOutcome::Reached, 40),
+            start(50, 0, TripKind::Spot, 150),
+            end(60, 0, TripKind::Spot, TripOutcome::Redirected, 10),
+            start(60, 0, TripKind::Spot, 160),
+            end(90, 0, TripKind::Spot, TripOutcome::Reached, 30),
+            start(1, 1, TripKind::Spot, 50),
+            end(50, 1, TripKind::Spot, TripOutcome::TimedOut, 49),
+            start(2, 2, TripKind::Charger, 70),
+            end(20, 2, TripKind::Charger, TripOutcome::NotReached, 18),
+            // Unfinished at tick 100: worker 2's is overdue (deadline 80), the courier's not.
+            start(30, 2, TripKind::Charger, 80),
+            start(95, 3, TripKind::Station, 300),
+            start(5, 1, TripKind::Spot, 9),
+            end(6, 1, TripKind::Spot, TripOutcome::Failed, 1),
+        ],
+    );
+    let t = r.trips(100);
+    let s = t.to_spot;
+    assert_eq!((s.started, s.reached, s.redirected, s.timed_out, s.failed), (5, 2, 1, 1, 1));
+    assert_eq!(s.reached_pct, Some(200.0 / 3.0), "reached of reached + timed out");
+    assert_eq!(s.mean_ticks_reached, Some(35.0));
+    let c = t.to_charger;
+    assert_eq!((c.started, c.not_reached, c.overdue, c.in_progress), (2, 1, 1, 0));
+    assert_eq!(c.reached_pct, Some(0.0));
+    assert_eq!(c.mean_ticks_reached, None);
+    let st = t.to_station;
+    assert_eq!((st.started, st.in_progress, st.reached_pct), (1, 1, None), "nothing judged yet");
+    let a = t.all;
+    assert_eq!((a.started, a.reached, a.overdue, a.in_progress), (8, 2, 1, 1));
+    assert_eq!(a.reached_pct, Some(40.0), "2 of 2 + 1 timed out + 1 not reached + 1 overdue");
+    assert_eq!(a.mean_ticks_reached, Some(35.0));
+    // At tick 79 the charger trip is still within its deadline.
+    assert_eq!(r.trips(79).to_charger.in_progress, 1);
 }

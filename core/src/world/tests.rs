@@ -315,3 +315,99 @@ fn same_seed_same_trajectories_bit_for_bit() {
     assert_eq!(run_hash(4), run_hash(4));
     assert_ne!(run_hash(4), run_hash(5));
 }
+
+/// A one-worker world with a spot at (1.5, 1.5) and a charger at (0.4, 0.4); the worker
+/// starts at (0.5, 1.5).
+fn trip_world() -> World {
+    let sc = scenario(
+        "[[spots]]\ncenter_m = [1.5, 1.5]\nsize_m = 0.3\ncolor = \"green\"\n[[chargers]]\ncenter_m = [0.4, 0.4]\nradius_m = 0.2\n",
+    );
+    let mut w = World::new(sc, Method::Static);
+    place(&mut w, 0, 0.5, 1.5, 0.0);
+    w
+}
+
+fn trip_to(kind: TripKind, goal: [f64; 2]) -> Action {
+    Action { trip: Some(Trip { kind, goal }), ..Action::default() }
+}
+
+fn trip_events(w: &mut World) -> Vec<Event> {
+    w.drain_events().filter(|e| matches!(e, Event::TripStarted { .. } | Event::TripEnded { .. })).collect()
+}
+
+#[test]
+fn a_trip_that_gets_there_is_reached_whatever_the_robot_does_next() {
+    let mut w = trip_world();
+    let mut d = Delivery::default();
+    // The goal is the robot's estimate of the spot's centre, a few millimetres off.
+    let go = trip_to(TripKind::Spot, [1.503, 1.498]);
+    w.step(std::slice::from_ref(&go), &mut d);
+    let started = trip_events(&mut w);
+    // 1 m at 0.1 m/s, 0.1 s ticks: 100 ticks straight, x 3 = 300, + 60 s of slack = 900.
+    assert_eq!(started, vec![Event::TripStarted { tick: 0, agent: 0, to: TripKind::Spot, deadline: 900 }]);
+    // Still on the way: nothing ends. Then inside the spot, the robot gives up (full): reached.
+    place(&mut w, 0, 1.0, 1.5, 0.0);
+    w.step(std::slice::from_ref(&go), &mut d);
+    place(&mut w, 0, 1.4, 1.5, 0.0);
+    w.step(&[go], &mut d);
+    assert!(trip_events(&mut w).is_empty());
+    w.step(&[Action { abandon: Some(Abandon::Redirected), ..Action::default() }], &mut d);
+    assert_eq!(
+        trip_events(&mut w),
+        vec![Event::TripEnded { tick: 3, agent: 0, to: TripKind::Spot, outcome: TripOutcome::Reached, ticks: 3 }]
+    );
+}
+
+#[test]
+fn a_trip_ended_short_of_its_goal_says_why() {
+    for (abandon, outcome) in [
+        (Some(Abandon::Redirected), TripOutcome::Redirected),
+        (Some(Abandon::Deadline), TripOutcome::TimedOut),
+        (None, TripOutcome::NotReached),
+    ] {
+        let mut w = trip_world();
+        let mut d = Delivery::default();
+        w.step(&[trip_to(TripKind::Spot, [1.5, 1.5])], &mut d);
+        // Another goal of the same kind is another trip: the first ends, the second begins.
+        w.step(&[Action { abandon, ..trip_to(TripKind::Spot, [2.5, 2.5]) }], &mut d);
+        let ev = trip_events(&mut w);
+        assert_eq!(ev[1], Event::TripEnded { tick: 1, agent: 0, to: TripKind::Spot, outcome, ticks: 1 });
+        assert!(matches!(ev[2], Event::TripStarted { tick: 1, to: TripKind::Spot, .. }), "{ev:?}");
+    }
+}
+
+#[test]
+fn a_goal_estimate_that_moves_a_little_is_the_same_trip() {
+    let mut w = trip_world();
+    let mut d = Delivery::default();
+    w.step(&[trip_to(TripKind::Spot, [1.5, 1.5])], &mut d);
+    w.step(&[trip_to(TripKind::Spot, [1.5 + 0.9 * SAME_GOAL_M, 1.5])], &mut d);
+    assert_eq!(trip_events(&mut w).len(), 1, "one start, no end");
+    w.step(&[trip_to(TripKind::Spot, [1.5 + 2.0 * SAME_GOAL_M, 1.5])], &mut d);
+    assert_eq!(trip_events(&mut w).len(), 2, "beyond it: an end and a start");
+    // The same goal under another kind is another trip too.
+    w.step(&[trip_to(TripKind::Charger, [1.8, 1.5])], &mut d);
+    assert_eq!(trip_events(&mut w).len(), 2);
+}
+
+#[test]
+fn a_trip_to_a_charger_is_reached_within_its_radius_and_a_failure_ends_a_trip() {
+    let mut w = trip_world();
+    let mut d = Delivery::default();
+    let home = trip_to(TripKind::Charger, [0.4, 0.4]);
+    place(&mut w, 0, 0.4, 0.65, 0.0); // 0.25 m from the centre: outside the 0.2 m radius
+    w.step(std::slice::from_ref(&home), &mut d);
+    w.step(std::slice::from_ref(&home), &mut d);
+    w.step(&[Action::default()], &mut d);
+    let ev = trip_events(&mut w);
+    assert!(matches!(ev[1], Event::TripEnded { outcome: TripOutcome::NotReached, .. }), "{ev:?}");
+    place(&mut w, 0, 0.4, 0.59, 0.0); // 0.19 m: inside
+    w.step(std::slice::from_ref(&home), &mut d);
+    w.step(std::slice::from_ref(&home), &mut d);
+    w.step(&[Action::default()], &mut d);
+    assert!(matches!(trip_events(&mut w)[1], Event::TripEnded { outcome: TripOutcome::Reached, .. }));
+    w.step(&[home], &mut d);
+    w.fail(0, true);
+    let ev = trip_events(&mut w);
+    assert!(matches!(ev[1], Event::TripEnded { outcome: TripOutcome::Failed, .. }), "{ev:?}");
+}
