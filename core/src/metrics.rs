@@ -32,7 +32,12 @@
 //!   project's absorption before the paper's definition was adopted, kept under its own name.
 //!
 //! Coverage (PAPER W8, ours):
-//! - *saturation events*: a worker starting work in a spot that already holds its capacity.
+//! - *saturation events*: a worker starting work in a spot that already holds its capacity
+//!   (such a start is not a place found: it never counts as absorbed). Within a tick, workers
+//!   that stop working are counted out before others are counted in.
+//! - *over capacity*: spot-ticks with more workers than capacity; spots so at the end; and
+//!   *displaced*, workers leaving a spot that held more than its capacity with them (W7's rule
+//!   resolving it).
 //! - *starved spots at end*: spots with fewer working robots than their capacity at the end;
 //!   *uncovered*: spots with none.
 //! - *idle robot-ticks*: per tick ≥ T, the live workers not working at the end of that tick.
@@ -125,6 +130,16 @@ pub struct RobotResult {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Coverage {
     pub saturation_events: u32,
+    /// Spot-ticks with more workers than the spot's capacity.
+    #[serde(default)]
+    pub over_capacity_spot_ticks: u64,
+    /// Spots with more workers than their capacity at the end.
+    #[serde(default)]
+    pub over_capacity_at_end: u32,
+    /// Workers that left a spot holding more than its capacity (with them): over-capacity
+    /// resolved (PAPER W7).
+    #[serde(default)]
+    pub displaced: u32,
     pub starved_spots_at_end: u32,
     pub uncovered_spots_at_end: u32,
     pub idle_robot_ticks: u64,
@@ -313,6 +328,8 @@ pub struct Recorder {
     capacity: Vec<u16>,
     color: Vec<Color>,
     saturation_events: u32,
+    displaced: u32,
+    over_capacity_spot_ticks: u64,
     idle_robot_ticks: u64,
     /// Sum over the ticks ≥ T of the filled share of places, and the number of those ticks.
     fill_sum: f64,
@@ -356,6 +373,8 @@ impl Recorder {
             capacity: spots.iter().map(|s| s.0).collect(),
             color: spots.iter().map(|s| s.1).collect(),
             saturation_events: 0,
+            displaced: 0,
+            over_capacity_spot_ticks: 0,
             idle_robot_ticks: 0,
             fill_sum: 0.0,
             fill_ticks: 0,
@@ -394,7 +413,8 @@ impl Recorder {
                 if self.agents[a].role != Role::Worker {
                     return;
                 }
-                if let Some(old) = self.working_in[a].take() {
+                let left = self.working_in[a].take();
+                if let Some(old) = left {
                     self.working_count[usize::from(old)] -= 1;
                 }
                 let after = tick >= self.threshold;
@@ -403,11 +423,18 @@ impl Recorder {
                 if after && status == Status::Returning {
                     log.returned_after = true;
                 }
+                if let Some(old) = left
+                    && self.working_count[usize::from(old)] >= self.capacity[usize::from(old)]
+                {
+                    // It left a spot that held more than its capacity with it.
+                    self.displaced += 1;
+                }
                 if status == Status::Working
                     && let Some(s) = spot
                 {
                     let si = usize::from(s);
-                    if self.working_count[si] >= self.capacity[si] {
+                    let saturating = self.working_count[si] >= self.capacity[si];
+                    if saturating {
                         self.saturation_events += 1;
                     }
                     self.working_count[si] += 1;
@@ -419,7 +446,8 @@ impl Recorder {
                         log.green |= self.color[si] == Color::Green;
                     } else if !log.successful && self.alive[a] {
                         log.worked_after = true;
-                        log.absorbed |= !log.returned_after;
+                        // A place in a spot that was already full is not one found.
+                        log.absorbed |= !log.returned_after && !saturating;
                     }
                 }
             }
@@ -470,6 +498,8 @@ impl Recorder {
         if tick + 1 >= self.threshold {
             self.cross_threshold();
         }
+        self.over_capacity_spot_ticks +=
+            self.working_count.iter().zip(&self.capacity).filter(|(w, c)| w > c).count() as u64;
         if tick >= self.threshold {
             for a in 0..self.agents.len() {
                 if self.agents[a].role == Role::Worker && self.alive[a] && self.status[a] != Status::Working {
@@ -491,11 +521,22 @@ impl Recorder {
         let tick = world.tick().saturating_sub(1);
         let mut events = std::mem::take(&mut self.scratch);
         events.extend(world.drain_events());
-        for e in &events {
-            self.observe(e);
-        }
+        self.observe_tick(&events, tick);
         events.clear();
         self.scratch = events;
+    }
+
+    /// The events of tick `tick`, then [`Self::end_tick`]. Within a tick, robots that stop
+    /// working are counted out before others are counted in: the order of the world's events
+    /// (agent index) must not make a spot look fuller than it is.
+    pub fn observe_tick(&mut self, events: &[Event], tick: u64) {
+        let leaving = |e: &Event| matches!(e, Event::Status { status, .. } if *status != Status::Working);
+        for e in events.iter().filter(|e| leaving(e)) {
+            self.observe(e);
+        }
+        for e in events.iter().filter(|e| !leaving(e)) {
+            self.observe(e);
+        }
         self.end_tick(tick);
     }
 
@@ -568,6 +609,9 @@ impl Recorder {
         let all_found = self.first_found.iter().try_fold(0u64, |m, f| f.map(|t| m.max(t)));
         Coverage {
             saturation_events: self.saturation_events,
+            over_capacity_spot_ticks: self.over_capacity_spot_ticks,
+            over_capacity_at_end: spots.iter().filter(|s| s.deployed_at_end > s.capacity).count() as u32,
+            displaced: self.displaced,
             starved_spots_at_end: spots.iter().filter(|s| s.deployed_at_end < s.capacity).count() as u32,
             uncovered_spots_at_end: spots.iter().filter(|s| s.deployed_at_end == 0).count() as u32,
             idle_robot_ticks: self.idle_robot_ticks,

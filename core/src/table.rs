@@ -25,7 +25,19 @@ pub const MATCH_RADIUS_M: f64 = 0.15;
 pub const MAX_ROWS: usize = 256;
 /// Wire format: a magic byte and a version byte, then the rows.
 pub const WIRE_MAGIC: u8 = 0xC4;
-pub const WIRE_VERSION: u8 = 1;
+/// Version 2 added the sender's claim (see [`Claim`]).
+pub const WIRE_VERSION: u8 = 2;
+
+/// What a deployed worker says of itself with its table: it works in the spot of row `row`
+/// of the table it sends, since tick `since`. *Reading* of PAPER W7 ("aware of this occurrence
+/// by the messages received from other deployed robots in that spot"): robots in one spot hear
+/// each other (E4: the radio reaches across a spot), so each knows who else works there and
+/// since when, and the count of a spot no longer rests on rows that concurrent joins overwrote.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Claim {
+    pub row: u16,
+    pub since: u64,
+}
 
 /// One row: the 10 fields of PAPER M1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -178,6 +190,21 @@ impl Table {
         }
     }
 
+    /// PAPER M2, W7 (reading): the robots working in spot `i` know that at least `deployed` of
+    /// them are there (they hear each other's claims): a smaller count is raised, with time
+    /// now, so that the truth spreads (M3). Never lowered: a robot that failed in a spot still
+    /// holds its place (F1).
+    pub fn count_at_least(&mut self, i: usize, deployed: u16, now: u64) {
+        if let Some(r) = self.rows.get_mut(i)
+            && deployed > r.deployed
+        {
+            r.deployed = deployed;
+            r.needed = r.capacity.saturating_sub(deployed);
+            r.occupied = true;
+            r.time = r.time.max(now);
+        }
+    }
+
     /// PAPER M3: merge a received table (see the module docs).
     pub fn merge(&mut self, received: &[Row]) -> MergeOutcome {
         let mut out = MergeOutcome::default();
@@ -201,24 +228,43 @@ impl Table {
         out
     }
 
-    /// The wire encoding: magic, version, then the rows (bincode, varint integers).
+    /// The wire encoding without a claim (see [`encode_rows`]).
     pub fn encode(&self) -> Vec<u8> {
         let mut out = Vec::new();
-        self.encode_into(&mut out);
+        self.encode_into(&mut out, None);
         out
     }
 
-    /// [`Self::encode`] into `out` (cleared first): the same bytes — a bincode sequence, its
-    /// length then each row — written without building anything on the way.
-    pub fn encode_into(&self, out: &mut Vec<u8>) {
-        out.clear();
-        out.extend_from_slice(&[WIRE_MAGIC, WIRE_VERSION]);
-        let config = bincode::config::standard();
-        // Encoding plain integers and floats into a Vec cannot fail.
-        let _ = bincode::encode_into_std_write(self.rows.len() as u64, out, config);
-        for r in &self.rows {
-            let _ = bincode::serde::encode_into_std_write(WireRow::from(r), out, config);
+    /// The wire encoding of this table and `claim` into `out` (cleared first).
+    pub fn encode_into(&self, out: &mut Vec<u8>, claim: Option<Claim>) {
+        encode_rows(&self.rows, claim, out);
+    }
+
+    /// The row a claim names, if the table has it.
+    pub fn claimed(&self, claim: Claim) -> Option<&Row> {
+        self.rows.get(usize::from(claim.row))
+    }
+}
+
+/// The wire encoding (`out` cleared first): magic, version, the claim (a tag byte, 0 none or
+/// 1, then its row and tick as varints), then the rows as a bincode sequence (its length, then
+/// each row, varint integers), written without building anything on the way.
+pub fn encode_rows(rows: &[Row], claim: Option<Claim>, out: &mut Vec<u8>) {
+    out.clear();
+    out.extend_from_slice(&[WIRE_MAGIC, WIRE_VERSION]);
+    let config = bincode::config::standard();
+    // Encoding plain integers and floats into a Vec cannot fail.
+    match claim {
+        Some(c) => {
+            out.push(1);
+            let _ = bincode::encode_into_std_write(c.row, out, config);
+            let _ = bincode::encode_into_std_write(c.since, out, config);
         }
+        None => out.push(0),
+    }
+    let _ = bincode::encode_into_std_write(rows.len() as u64, out, config);
+    for r in rows {
+        let _ = bincode::serde::encode_into_std_write(WireRow::from(r), out, config);
     }
 }
 
@@ -239,6 +285,10 @@ pub enum WireError {
     TooManyRows(usize),
     #[error("row {row}: {reason}")]
     BadRow { row: usize, reason: &'static str },
+    #[error("the claim names row {0}, beyond the table")]
+    BadClaim(u16),
+    #[error("claim tag {0} is neither 0 nor 1")]
+    ClaimTag(u8),
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
@@ -272,7 +322,7 @@ impl From<&Row> for WireRow {
     }
 }
 
-/// Decode a received table; any malformed input is an error, never a panic.
+/// Decode a received table's rows; any malformed input is an error, never a panic.
 pub fn decode(bytes: &[u8]) -> Result<Vec<Row>, WireError> {
     let mut rows = Vec::new();
     decode_into(bytes, &mut rows)?;
@@ -281,8 +331,8 @@ pub fn decode(bytes: &[u8]) -> Result<Vec<Row>, WireError> {
 
 /// [`decode`] into `out` (cleared first), so that a receiver reuses one buffer: the rows are
 /// read one by one from the bincode sequence (its length, then each row), nothing else is
-/// allocated. On error `out` holds no row.
-pub fn decode_into(bytes: &[u8], out: &mut Vec<Row>) -> Result<(), WireError> {
+/// allocated. Returns the sender's claim. On error `out` holds no row.
+pub fn decode_into(bytes: &[u8], out: &mut Vec<Row>) -> Result<Option<Claim>, WireError> {
     out.clear();
     let done = decode_rows(bytes, out);
     if done.is_err() {
@@ -291,8 +341,8 @@ pub fn decode_into(bytes: &[u8], out: &mut Vec<Row>) -> Result<(), WireError> {
     done
 }
 
-fn decode_rows(bytes: &[u8], out: &mut Vec<Row>) -> Result<(), WireError> {
-    let [magic, version, body @ ..] = bytes else {
+fn decode_rows(bytes: &[u8], out: &mut Vec<Row>) -> Result<Option<Claim>, WireError> {
+    let [magic, version, tag, body @ ..] = bytes else {
         return Err(WireError::Short);
     };
     if *magic != WIRE_MAGIC {
@@ -303,7 +353,21 @@ fn decode_rows(bytes: &[u8], out: &mut Vec<Row>) -> Result<(), WireError> {
     }
     let config = bincode::config::standard();
     let decode_err = |e: bincode::error::DecodeError| WireError::Decode(e.to_string());
-    let (len, mut used): (u64, usize) = bincode::decode_from_slice(body, config).map_err(decode_err)?;
+    let mut used = 0;
+    let claim = match tag {
+        0 => None,
+        1 => {
+            let (row, n): (u16, usize) = bincode::decode_from_slice(body, config).map_err(decode_err)?;
+            let rest = body.get(n..).unwrap_or_default();
+            let (since, m): (u64, usize) = bincode::decode_from_slice(rest, config).map_err(decode_err)?;
+            used = n + m;
+            Some(Claim { row, since })
+        }
+        t => return Err(WireError::ClaimTag(*t)),
+    };
+    let rest = body.get(used..).unwrap_or_default();
+    let (len, n): (u64, usize) = bincode::decode_from_slice(rest, config).map_err(decode_err)?;
+    used += n;
     // Checked before anything is read, so a hostile length costs nothing.
     if len > MAX_ROWS as u64 {
         return Err(WireError::TooManyRows(usize::try_from(len).unwrap_or(usize::MAX)));
@@ -336,7 +400,12 @@ fn decode_rows(bytes: &[u8], out: &mut Vec<Row>) -> Result<(), WireError> {
     if used != body.len() {
         return Err(WireError::Trailing(body.len() - used));
     }
-    Ok(())
+    if let Some(c) = claim
+        && usize::from(c.row) >= out.len()
+    {
+        return Err(WireError::BadClaim(c.row));
+    }
+    Ok(claim)
 }
 
 #[cfg(test)]
@@ -358,16 +427,22 @@ mod tests {
                 7 * u64::from(k),
             ));
         }
-        // The reference: the whole Vec<WireRow> through bincode, as the wire format was defined.
+        // The reference: the claim, then the whole Vec<WireRow> through bincode, as the wire
+        // format is defined.
         let wire: Vec<WireRow> = t.rows().iter().map(WireRow::from).collect();
-        let mut reference = vec![WIRE_MAGIC, WIRE_VERSION];
-        reference.extend(bincode::serde::encode_to_vec(&wire, bincode::config::standard()).expect("encodes"));
+        let claim = Claim { row: 7, since: 300 };
+        let config = bincode::config::standard();
+        let mut reference = vec![WIRE_MAGIC, WIRE_VERSION, 1];
+        reference.extend(bincode::encode_to_vec(7u16, config).expect("encodes"));
+        reference.extend(bincode::encode_to_vec(300u64, config).expect("encodes"));
+        reference.extend(bincode::serde::encode_to_vec(&wire, config).expect("encodes"));
         let mut buf = vec![1, 2, 3];
-        t.encode_into(&mut buf);
+        t.encode_into(&mut buf, Some(claim));
         assert_eq!(buf, reference);
         let mut rows = vec![row(Color::Green, 9.0, 9.0, 1)];
-        decode_into(&buf, &mut rows).expect("decodes");
+        assert_eq!(decode_into(&buf, &mut rows), Ok(Some(claim)));
         assert_eq!(rows, t.rows());
+        assert_eq!(t.claimed(claim), t.rows().get(7));
         let cap = rows.capacity();
         decode_into(&buf, &mut rows).expect("decodes again");
         assert_eq!(rows.capacity(), cap, "the buffer is reused");
@@ -499,9 +574,19 @@ mod tests {
     #[test]
     fn wire_rejects_garbage() {
         assert_eq!(decode(&[]), Err(WireError::Short));
+        assert_eq!(decode(&[WIRE_MAGIC, WIRE_VERSION]), Err(WireError::Short));
         assert_eq!(decode(&[0x00, 1, 0]), Err(WireError::Magic(0)));
-        assert_eq!(decode(&[WIRE_MAGIC, 9, 0]), Err(WireError::Version(9)));
-        assert!(matches!(decode(&[WIRE_MAGIC, WIRE_VERSION, 0xff, 0xff, 0xff]), Err(WireError::Decode(_))));
+        assert_eq!(decode(&[WIRE_MAGIC, 9, 0]), Err(WireError::Version(9)), "version 1 tables are refused too");
+        assert_eq!(decode(&[WIRE_MAGIC, WIRE_VERSION, 2, 0]), Err(WireError::ClaimTag(2)));
+        assert!(matches!(decode(&[WIRE_MAGIC, WIRE_VERSION, 0, 0xff, 0xff, 0xff]), Err(WireError::Decode(_))));
+        // A claim on a row the table does not have.
+        let mut one = Table::new();
+        one.discover(row(Color::Green, 1.0, 1.0, 1));
+        let mut buf = Vec::new();
+        one.encode_into(&mut buf, Some(Claim { row: 1, since: 4 }));
+        assert_eq!(decode(&buf), Err(WireError::BadClaim(1)));
+        one.encode_into(&mut buf, Some(Claim { row: 0, since: 4 }));
+        assert_eq!(decode_into(&buf, &mut Vec::new()), Ok(Some(Claim { row: 0, since: 4 })));
         let mut t = Table::new();
         t.discover(row(Color::Green, 1.0, 1.0, 1));
         let mut bytes = t.encode();
@@ -513,7 +598,7 @@ mod tests {
         bad[last] = 7;
         assert!(matches!(decode(&bad), Err(WireError::BadRow { row: 0, .. })));
         // A length prefix claiming a huge number of rows.
-        let mut huge = vec![WIRE_MAGIC, WIRE_VERSION, 0xfc];
+        let mut huge = vec![WIRE_MAGIC, WIRE_VERSION, 0, 0xfc];
         huge.extend_from_slice(&u32::MAX.to_le_bytes());
         assert!(decode(&huge).is_err());
     }
@@ -527,7 +612,7 @@ mod tests {
 
         #[test]
         fn decode_never_panics_on_valid_prefix(tail in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..512)) {
-            let mut bytes = vec![WIRE_MAGIC, WIRE_VERSION];
+            let mut bytes = vec![WIRE_MAGIC, WIRE_VERSION, (tail.len() % 2) as u8];
             bytes.extend(tail);
             let _ = decode(&bytes);
         }
@@ -542,6 +627,14 @@ mod tests {
                 t.rows.push(r);
             }
             proptest::prop_assert_eq!(decode(&t.encode()).expect("round trip"), t.rows().to_vec());
+            if !t.is_empty() {
+                let claim = Claim { row: (t.len() - 1) as u16, since: 77 };
+                let mut buf = Vec::new();
+                t.encode_into(&mut buf, Some(claim));
+                let mut rows = Vec::new();
+                proptest::prop_assert_eq!(decode_into(&buf, &mut rows), Ok(Some(claim)));
+                proptest::prop_assert_eq!(rows, t.rows().to_vec());
+            }
         }
     }
 }

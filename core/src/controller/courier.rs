@@ -137,7 +137,7 @@ impl Courier {
             action.trip = Some(Trip { kind: TripKind::Station, goal: self.p.stations[station].0 });
         }
         if flood && !self.table.is_empty() {
-            action.message = Some(self.heard.encode(&self.table));
+            action.message = Some(self.heard.encode(&self.table, None));
         }
         action
     }

@@ -47,16 +47,31 @@ pub struct Heard {
 /// the same digest would make us skip the second: a 2^-64 event, and harmless to a hostile
 /// sender, who can send garbage anyway.)
 ///
+/// With each digest it keeps the sender's claim (the spot it says it works in, resolved from
+/// its own row), so that a repeated table still tells who works where.
+///
 /// It also keeps the agent's radio buffers between ticks — the rows of a message being merged
 /// and the bytes of the next outgoing table — so that a steady-state tick allocates nothing.
 /// Both are empty between steps (so they never make two agents differ).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct LastHeard {
-    from: Vec<(AgentRef, usize, u64)>,
+    from: Vec<(AgentRef, usize, u64, Option<SpotClaim>)>,
+    /// The senders heard in the last merge, with their claims, in sender order.
+    #[serde(skip)]
+    claims: Vec<(AgentRef, Option<SpotClaim>)>,
     #[serde(skip)]
     rows: Vec<crate::table::Row>,
     #[serde(skip)]
     spare: Vec<u8>,
+}
+
+/// A neighbour's claim to work in a spot (see [`crate::table::Claim`]): the spot as the
+/// sender's row describes it, and since when.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SpotClaim {
+    pub color: crate::scenario::Color,
+    pub center: [f64; 2],
+    pub since: u64,
 }
 
 /// FNV-1a over the bytes: cheap, deterministic, good enough to tell tables apart.
@@ -65,16 +80,23 @@ fn digest(bytes: &[u8]) -> u64 {
 }
 
 impl LastHeard {
-    /// `table` encoded into the spare buffer (PAPER M4's flood).
-    pub fn encode(&mut self, table: &Table) -> Vec<u8> {
+    /// `table` (with the sender's claim, if it works in a spot) encoded into the spare buffer
+    /// (PAPER M4's flood).
+    pub fn encode(&mut self, table: &Table, claim: Option<crate::table::Claim>) -> Vec<u8> {
         let mut bytes = std::mem::take(&mut self.spare);
-        table.encode_into(&mut bytes);
+        table.encode_into(&mut bytes, claim);
         bytes
+    }
+
+    /// The senders heard in the last merge and their claims, in sender order.
+    pub fn claims(&self) -> &[(AgentRef, Option<SpotClaim>)] {
+        &self.claims
     }
 
     /// Room for `n` senders, so that a neighbour heard for the first time costs no allocation.
     fn reserve_senders(&mut self, n: usize) {
         self.from.reserve(n);
+        self.claims.reserve(n);
     }
 
     /// Room to decode and encode tables of `rows` rows without allocating (a row is at most
@@ -92,13 +114,14 @@ impl LastHeard {
         }
     }
 
-    fn is_repeat(&self, from: AgentRef, bytes: &[u8]) -> bool {
+    /// If `bytes` repeat what `from` sent last, its claim then.
+    fn repeat(&self, from: AgentRef, bytes: &[u8]) -> Option<Option<SpotClaim>> {
         let d = digest(bytes);
-        self.from.iter().any(|&(a, len, h)| a == from && len == bytes.len() && h == d)
+        self.from.iter().find(|&&(a, len, h, _)| a == from && len == bytes.len() && h == d).map(|e| e.3)
     }
 
-    fn remember(&mut self, from: AgentRef, bytes: &[u8]) {
-        let entry = (from, bytes.len(), digest(bytes));
+    fn remember(&mut self, from: AgentRef, bytes: &[u8], claim: Option<SpotClaim>) {
+        let entry = (from, bytes.len(), digest(bytes), claim);
         match self.from.iter_mut().find(|(a, ..)| *a == from) {
             Some(e) => *e = entry,
             None => self.from.push(entry),
@@ -110,19 +133,27 @@ impl LastHeard {
 /// decode are counted in `invalid` and otherwise ignored.
 pub fn merge_inbox(table: &mut Table, inbox: Inbox<'_>, last: &mut LastHeard, invalid: &mut u16) -> Heard {
     let mut heard = Heard::default();
+    last.claims.clear();
     for m in inbox.iter() {
-        if last.is_repeat(m.from, m.bytes) {
+        if let Some(claim) = last.repeat(m.from, m.bytes) {
             heard.from_station |= m.from.role == Role::Station;
+            last.claims.push((m.from, claim));
             continue;
         }
         let mut rows = std::mem::take(&mut last.rows);
         let decoded = crate::table::decode_into(m.bytes, &mut rows);
-        let out = decoded.is_ok().then(|| table.merge(&rows));
+        let out = decoded.as_ref().ok().map(|claim| {
+            let spot = claim
+                .and_then(|c| rows.get(usize::from(c.row)).map(|r| (r, c.since)))
+                .map(|(r, since)| SpotClaim { color: r.color, center: r.center(), since });
+            (table.merge(&rows), spot)
+        });
         rows.clear();
         last.rows = rows;
         match out {
-            Some(out) => {
-                last.remember(m.from, m.bytes);
+            Some((out, claim)) => {
+                last.remember(m.from, m.bytes, claim);
+                last.claims.push((m.from, claim));
                 heard.added += out.added;
                 heard.replaced += out.replaced;
                 heard.from_station |= m.from.role == Role::Station;

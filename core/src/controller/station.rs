@@ -28,7 +28,7 @@ impl Station {
         let changed = heard.added + heard.replaced > 0;
         let periodic = super::flood_due(s.tick, self.id, self.flood_period_ticks);
         if !self.table.is_empty() && (changed || periodic) {
-            action.message = Some(self.heard.encode(&self.table));
+            action.message = Some(self.heard.encode(&self.table, None));
         }
         action
     }

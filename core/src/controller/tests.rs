@@ -570,3 +570,124 @@ fn w3_a_recharge_lasts_as_long_as_the_missing_energy_takes_at_the_charger_rate()
     assert!((took - missing / 4.0).abs() <= 2.0, "charged {missing} in {took} ticks at 4 per tick");
     assert_eq!(worker(&sim, 0).status(), Status::Foraging, "then it forages again");
 }
+
+/// A message from worker `id` that says it works in the spot of `row` since `since`.
+fn claim_from(id: u16, t: &Table, row: u16, since: u64) -> Message {
+    let mut bytes = Vec::new();
+    t.encode_into(&mut bytes, Some(crate::table::Claim { row, since }));
+    Message { from: AgentRef { role: Role::Worker, id }, bytes }
+}
+
+/// Worker `id` working in the green spot at (1.5, 1.5) since tick 100, told by `mates`
+/// (id, since) that they work there too; the worker's status after hearing them.
+fn worker_told_by(id: u16, mates: &[(u16, u64)]) -> Worker {
+    let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 6\nforaging_threshold_ticks = 1000"));
+    let mut w = Worker::new(WorkerParams::new(&sc, Method::Static, id), Color::Green, Rng::stream(1, 2, 3));
+    let spot = table_of(&[green(1.5, 1.5, 0, 0)]);
+    w.table = spot.clone();
+    let on_spot = |tick| Sensors { ground: Some(Color::Green), ..sensors(tick, [1.5, 1.5]) };
+    w.step(&on_spot(100), Inbox::EMPTY);
+    assert_eq!(w.status(), Status::Working, "joins the known spot it stands in");
+    let d = Delivery {
+        messages: mates.iter().map(|&(m, since)| claim_from(m, &spot, 0, since)).collect(),
+        inbox: vec![(0..mates.len() as u32).collect()],
+    };
+    w.step(&on_spot(101), d.source(0).inbox());
+    w
+}
+
+#[test]
+fn w7_a_worker_that_joined_after_the_capacity_leaves_ties_broken_by_id() {
+    // Three joined before worker 5 (the third at the same tick, with a lower id): it leaves,
+    // knowing the spot full, and decides again.
+    let w = worker_told_by(5, &[(1, 90), (2, 95), (3, 100)]);
+    assert_ne!(w.status(), Status::Working);
+    let r = w.table.rows()[0];
+    assert_eq!((r.deployed, r.needed, r.time), (3, 0, 101), "it learned the spot is full, and says so (M3)");
+    // Worker 2, with worker 3 and 5 joining at its own tick: only worker 1 is ahead of it.
+    let w = worker_told_by(2, &[(1, 90), (3, 100), (5, 100)]);
+    assert_eq!(w.status(), Status::Working, "within the capacity: stays");
+    let r = w.table.rows()[0];
+    assert_eq!((r.deployed, r.needed), (4, 0), "M2: all four counted");
+    // Claims of another spot, or from a courier, do not count.
+    let w = worker_told_by(5, &[(1, 90), (2, 95)]);
+    assert_eq!(w.status(), Status::Working);
+    assert_eq!(w.table.rows()[0].deployed, 3);
+}
+
+#[test]
+fn w7_mates_are_forgotten_when_they_leave_or_fall_silent() {
+    let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 6\nforaging_threshold_ticks = 1000"));
+    let mut w = Worker::new(WorkerParams::new(&sc, Method::Static, 6), Color::Green, Rng::stream(1, 2, 3));
+    let spot = table_of(&[green(1.5, 1.5, 0, 0)]);
+    let elsewhere = table_of(&[green(0.5, 0.5, 0, 0)]);
+    w.table = spot.clone();
+    let on_spot = |tick| Sensors { ground: Some(Color::Green), ..sensors(tick, [1.5, 1.5]) };
+    w.step(&on_spot(100), Inbox::EMPTY);
+    let tell = |msgs: Vec<Message>| Delivery { inbox: vec![(0..msgs.len() as u32).collect()], messages: msgs };
+    // Two mates ahead of it: fine (capacity 3).
+    let d = tell(vec![claim_from(1, &spot, 0, 50), claim_from(2, &spot, 0, 60)]);
+    w.step(&on_spot(101), d.source(0).inbox());
+    assert_eq!(w.status(), Status::Working);
+    // Worker 1 now works elsewhere; worker 3 joins ahead (since 70): still two ahead.
+    let d = tell(vec![claim_from(1, &elsewhere, 0, 102), claim_from(3, &spot, 0, 70)]);
+    w.step(&on_spot(102), d.source(0).inbox());
+    assert_eq!(w.status(), Status::Working);
+    // Worker 4 ahead too, heard while the others are silent but fresh: three ahead, leave.
+    let d = tell(vec![claim_from(4, &spot, 0, 80)]);
+    w.step(&on_spot(103), d.source(0).inbox());
+    assert_ne!(w.status(), Status::Working, "2, 3 and 4 are ahead of it");
+    // The same with worker 2 silent for longer than three flood periods: it is forgotten.
+    let mut w = Worker::new(WorkerParams::new(&sc, Method::Static, 6), Color::Green, Rng::stream(1, 2, 3));
+    w.table = spot.clone();
+    w.step(&on_spot(100), Inbox::EMPTY);
+    let d = tell(vec![claim_from(2, &spot, 0, 60), claim_from(3, &spot, 0, 70)]);
+    w.step(&on_spot(101), d.source(0).inbox());
+    let quiet = 101 + 3 * sc.radio.flood_period_ticks + 2;
+    for t in 102..quiet {
+        let d = tell(vec![claim_from(3, &spot, 0, 70)]);
+        w.step(&on_spot(t), d.source(0).inbox());
+    }
+    let d = tell(vec![claim_from(3, &spot, 0, 70), claim_from(4, &spot, 0, 80)]);
+    w.step(&on_spot(quiet), d.source(0).inbox());
+    assert_eq!(w.status(), Status::Working, "worker 2 fell silent: only 3 and 4 are ahead");
+}
+
+#[test]
+fn w7_a_join_race_in_the_world_leaves_the_spot_at_its_capacity() {
+    // Four green workers that know the spot (3 places) arrive from four sides at once: all
+    // four join; the last of them (by join tick, then id) hears the others and leaves.
+    let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 4\nforaging_threshold_ticks = 1"));
+    let mut sim = Simulation::new(sc, Method::Static);
+    let starts = [
+        ([1.5, 1.25], std::f64::consts::FRAC_PI_2),
+        ([1.5, 1.75], -std::f64::consts::FRAC_PI_2),
+        ([1.25, 1.5], 0.0),
+        ([1.75, 1.5], std::f64::consts::PI),
+    ];
+    for (i, (pos, heading)) in starts.iter().enumerate() {
+        place(&mut sim, i, *pos, *heading);
+        if let Agent::Worker(w) = &mut sim.agents_mut()[i] {
+            w.color = Color::Green;
+            w.table = table_of(&[green(1.5, 1.5, 0, 0)]);
+        }
+    }
+    let mut joined: Vec<(u64, u16)> = Vec::new();
+    for _ in 0..120 {
+        sim.step_with(|w, _| {
+            for e in w.pending_events() {
+                if let crate::world::Event::Status { tick, agent, status: Status::Working, .. } = *e {
+                    joined.push((tick, agent as u16 + 1));
+                }
+            }
+        });
+    }
+    assert_eq!(joined.len(), 4, "all four joined: {joined:?}");
+    let r = sim.result();
+    assert_eq!(r.coverage.saturation_events, 1, "the fourth start was into a full spot");
+    assert_eq!(r.coverage.displaced, 1, "and it was resolved");
+    assert_eq!((r.spots[0].deployed_at_end, r.coverage.over_capacity_at_end), (3, 0));
+    let last = *joined.iter().max().expect("joins");
+    let left: Vec<u16> = r.robots.iter().filter(|x| x.spot.is_none()).map(|x| x.id).collect();
+    assert_eq!(left, vec![last.1], "the last to join left: joins {joined:?}");
+}

@@ -17,8 +17,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::rng::Rng;
-use crate::scenario::{ChaparWorkers, Color, Method, Scenario};
-use crate::table::{Row, Table};
+use crate::scenario::{AgentRef, ChaparWorkers, Color, Method, Scenario};
+use crate::table::{Claim, Row, Table};
 use crate::world::{Abandon, Action, Inbox, Sensors, Status, Trip, TripKind};
 
 use super::nav::{Drive, Navigator, distance};
@@ -27,6 +27,18 @@ use super::walk::RandomWalk;
 
 /// Ticks a joining robot may spend moving towards the spot's centre before it stops.
 const SETTLE_TICKS: u64 = 12;
+
+/// A claim is forgotten after this many flood periods without hearing it again (a mate that
+/// failed, or moved out of range).
+const MATE_FLOODS: u64 = 3;
+
+/// Another worker deployed in our spot, as its claims tell (see [`crate::table::Claim`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+struct Mate {
+    from: AgentRef,
+    since: u64,
+    heard: u64,
+}
 
 /// Static facts a worker knows: its parameters and the places it was told of.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -136,6 +148,8 @@ pub struct Worker {
     /// Set in a tick the worker ends its trip without getting there (for the trips measure).
     #[serde(skip)]
     abandon: Option<Abandon>,
+    /// While working: the other workers that say they work in the same spot.
+    mates: Vec<Mate>,
     prev_ground: Option<Color>,
 }
 
@@ -196,6 +210,7 @@ impl Worker {
             given_up: Vec::with_capacity(attempts),
             order: Vec::with_capacity(crate::table::MAX_ROWS),
             abandon: None,
+            mates: Vec::with_capacity(16),
             prev_ground: None,
         }
     }
@@ -239,6 +254,7 @@ impl Worker {
     pub fn step(&mut self, s: &Sensors, inbox: Inbox<'_>) -> Action {
         let mut action = Action::default();
         super::merge_inbox(&mut self.table, inbox, &mut self.heard, &mut action.invalid_rx);
+        self.hear_mates(s.tick);
         let entered = s.ground.filter(|&c| self.prev_ground != Some(c));
         self.prev_ground = s.ground;
         action.wheels_rad_s = self.act(s, entered, &mut action.found_spot);
@@ -248,7 +264,11 @@ impl Worker {
         action.abandon = self.abandon.take();
         // PAPER M4: flood the table periodically, staggered by id.
         if !self.table.is_empty() && super::flood_due(s.tick, self.p.id, self.p.flood_period_ticks) {
-            action.message = Some(self.heard.encode(&self.table));
+            let claim = match self.mode {
+                Mode::Working { row, since } => Some(Claim { row: row as u16, since }),
+                _ => None,
+            };
+            action.message = Some(self.heard.encode(&self.table, claim));
         }
         action
     }
@@ -346,6 +366,17 @@ impl Worker {
                     self.go_home(pos);
                     return [0.0; 2];
                 }
+                // PAPER W7 (reading): the spot holds more than its capacity, and `capacity` of
+                // the others joined before us (ties broken by id): leave it and decide again.
+                let r = self.table.rows()[row];
+                let ahead = self.mates.iter().filter(|m| (m.since, m.from.id) < (since, self.p.id)).count();
+                if ahead >= usize::from(r.capacity) {
+                    self.table.count_at_least(row, self.mates.len() as u16, s.tick);
+                    self.mates.clear();
+                    return self.give_up_spot(row, s);
+                }
+                // PAPER M2: those here are counted, however the rows' counts were overwritten.
+                self.table.count_at_least(row, self.mates.len() as u16 + 1, s.tick);
                 let r = self.table.rows()[row];
                 let settling = s.tick.saturating_sub(since) < SETTLE_TICKS;
                 if settling
@@ -456,10 +487,38 @@ impl Worker {
     /// PAPER W7: leave a spot that filled, decide again, or after the limit go to recharge.
     fn give_up(&mut self, row: usize, s: &Sensors, why: Abandon) -> [f64; 2] {
         self.abandon = Some(why);
+        self.give_up_spot(row, s)
+    }
+
+    fn give_up_spot(&mut self, row: usize, s: &Sensors) -> [f64; 2] {
         if !self.given_up.contains(&row) {
             self.given_up.push(row);
         }
         self.failed_attempt(s)
+    }
+
+    /// While working: note who else says it works in our spot, forget those heard working
+    /// elsewhere (or not at all) and those not heard for [`MATE_FLOODS`] flood periods.
+    fn hear_mates(&mut self, now: u64) {
+        let Mode::Working { row, .. } = self.mode else {
+            self.mates.clear();
+            return;
+        };
+        let mine = self.table.rows()[row];
+        for &(from, claim) in self.heard.claims() {
+            let here =
+                claim.filter(|c| from.role == crate::scenario::Role::Worker && mine.same_spot(c.color, c.center));
+            match (self.mates.iter().position(|m| m.from == from), here) {
+                (Some(i), Some(c)) => self.mates[i] = Mate { from, since: c.since, heard: now },
+                (None, Some(c)) => self.mates.push(Mate { from, since: c.since, heard: now }),
+                (Some(i), None) => {
+                    self.mates.remove(i);
+                }
+                (None, None) => {}
+            }
+        }
+        let ttl = MATE_FLOODS * self.p.flood_period_ticks + 1;
+        self.mates.retain(|m| now.saturating_sub(m.heard) <= ttl);
     }
 
     fn failed_attempt(&mut self, s: &Sensors) -> [f64; 2] {

@@ -319,3 +319,57 @@ fn trips_are_counted_by_kind_and_unfinished_ones_judged_by_their_deadline() {
     // At tick 79 the charger trip is still within its deadline.
     assert_eq!(r.trips(79).to_charger.in_progress, 1);
 }
+
+/// Four workers, one green spot of capacity 3.
+fn crowded() -> Recorder {
+    let w = |id| AgentRef { role: Role::Worker, id };
+    Recorder::with(T, &[w(1), w(2), w(3), w(4)], &[(3, Color::Green)])
+}
+
+#[test]
+fn w7_over_capacity_is_counted_and_its_resolution_too() {
+    let mut r = crowded();
+    let events = [work(1, 0, 0), work(1, 1, 0), work(1, 2, 0), work(1, 3, 0)];
+    r.observe_tick(&events, 1);
+    r.observe_tick(&[], 2);
+    // Worker 4 leaves the spot (W7's rule): over capacity resolved.
+    r.observe_tick(&[status(3, 3, Status::Foraging, None)], 3);
+    r.observe_tick(&[], 4);
+    let spots = r.spot_results();
+    let c = r.coverage(&spots);
+    assert_eq!((c.saturation_events, c.displaced, c.over_capacity_spot_ticks, c.over_capacity_at_end), (1, 1, 2, 0));
+    // A worker leaving a spot at its capacity (not over it) is not displaced.
+    r.observe_tick(&[status(5, 0, Status::Returning, None)], 5);
+    assert_eq!(r.coverage(&r.spot_results()).displaced, 1);
+    // Still four at the end: over capacity at the end.
+    let mut r = crowded();
+    r.observe_tick(&[work(1, 0, 0), work(1, 1, 0), work(1, 2, 0), work(1, 3, 0)], 1);
+    assert_eq!(r.coverage(&r.spot_results()).over_capacity_at_end, 1);
+}
+
+#[test]
+fn x2_a_start_in_a_full_spot_is_not_absorbed() {
+    let mut r = crowded();
+    r.observe_tick(&[work(2, 0, 0), work(2, 1, 0), work(2, 2, 0)], 2);
+    r.observe_tick(&[status(T, 3, Status::Travelling, None)], T);
+    r.observe_tick(&[work(T + 5, 3, 0)], T + 5);
+    let (_, after) = r.threshold_counts();
+    assert_eq!((after.unsuccessful, after.absorbed, after.eventually_working), (1, 0, 1));
+    // Displaced, it decides again and finds a free place elsewhere: absorbed then.
+    r.observe_tick(&[status(T + 8, 3, Status::Foraging, None)], T + 8);
+    r.observe_tick(&[status(T + 9, 0, Status::Returning, None)], T + 9);
+    r.observe_tick(&[work(T + 20, 3, 0)], T + 20);
+    assert_eq!(r.threshold_counts().1.absorbed, 1);
+}
+
+#[test]
+fn within_a_tick_leaving_counts_before_joining() {
+    // Worker 1 (index 0) joins in the tick worker 4 (index 3) leaves: the spot never held
+    // four, whatever the order of the world's events.
+    let mut r = crowded();
+    r.observe_tick(&[work(1, 1, 0), work(1, 2, 0), work(1, 3, 0)], 1);
+    r.observe_tick(&[work(T + 1, 0, 0), status(T + 1, 3, Status::Returning, None)], T + 1);
+    let c = r.coverage(&r.spot_results());
+    assert_eq!((c.saturation_events, c.over_capacity_spot_ticks), (0, 0));
+    assert_eq!(r.threshold_counts().1.absorbed, 1);
+}
