@@ -5,7 +5,9 @@
 //! with their chain, never as a panic.
 
 mod bench;
+mod claims;
 mod experiment;
+mod judge;
 mod mp;
 mod plots;
 mod render;

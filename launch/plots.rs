@@ -29,9 +29,36 @@ pub const GREEN_: RGBColor = RGBColor(44, 160, 44);
 pub const RED_: RGBColor = RGBColor(214, 39, 40);
 pub const PALETTE: [RGBColor; 4] = [BLUE_, ORANGE_, GREEN_, RED_];
 
-fn y_range(values: impl Iterator<Item = f64>, floor: f64) -> f64 {
-    let top = values.filter(|v| v.is_finite()).fold(floor, f64::max);
-    (top * 1.15).max(1.0)
+/// What the y axis shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum YAxis {
+    /// From 0 to a little above the largest value.
+    Free,
+    /// A percentage: from 0 to 100, error bars cut there.
+    Percent,
+}
+
+impl YAxis {
+    fn top(self, values: impl Iterator<Item = f64>) -> f64 {
+        match self {
+            YAxis::Percent => 100.0,
+            YAxis::Free => (values.filter(|v| v.is_finite()).fold(0.0, f64::max) * 1.15).max(1.0),
+        }
+    }
+    fn clip(self, v: f64) -> f64 {
+        match self {
+            YAxis::Percent => v.clamp(0.0, 100.0),
+            YAxis::Free => v.max(0.0),
+        }
+    }
+}
+
+/// Says what the error bars are: "error bars: mean ± 95 % CI over n = 10 seeds".
+fn bars_note<'a>(estimates: impl Iterator<Item = &'a Estimate>) -> String {
+    let ns: Vec<usize> = estimates.map(|e| e.n).filter(|&n| n > 0).collect();
+    let (lo, hi) = (ns.iter().min().copied().unwrap_or(0), ns.iter().max().copied().unwrap_or(0));
+    let n = if lo == hi { format!("{hi}") } else { format!("{lo}-{hi}") };
+    format!("error bars: mean ± 95 % CI over n = {n} seeds")
 }
 
 type Chart<'a, DB> =
@@ -44,6 +71,7 @@ fn categorical_chart<'a, DB: DrawingBackend>(
     y_label: &str,
     x: &[String],
     top: f64,
+    note: &str,
 ) -> anyhow::Result<Chart<'a, DB>>
 where
     DB::ErrorType: 'static,
@@ -52,7 +80,7 @@ where
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 22))
         .margin(16)
-        .x_label_area_size(44)
+        .x_label_area_size(60)
         .y_label_area_size(56)
         .build_cartesian_2d(-0.5f64..(x.len() as f64 - 0.5), 0f64..top)
         .map_err(|e| anyhow!("{e:?}"))?;
@@ -69,14 +97,15 @@ where
             }
         })
         .y_desc(y_label)
+        .x_desc(note)
         .label_style(("sans-serif", 15))
         .draw()
         .map_err(|e| anyhow!("{e:?}"))?;
     Ok(chart)
 }
 
-/// The series labels, boxed, in the upper left corner.
-fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>) -> anyhow::Result<()>
+/// The series labels, boxed, in a corner.
+fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>, at: SeriesLabelPosition) -> anyhow::Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -85,7 +114,7 @@ where
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK)
         .label_font(("sans-serif", 15))
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(at)
         .draw()
         .map_err(|e| anyhow!("{e:?}"))?;
     Ok(())
@@ -97,12 +126,14 @@ fn draw_lines<DB: DrawingBackend>(
     y_label: &str,
     x: &[String],
     series: &[Series],
+    y: YAxis,
 ) -> anyhow::Result<()>
 where
     DB::ErrorType: 'static,
 {
-    let top = y_range(series.iter().flat_map(|s| s.points.iter().map(|p| p.hi())), 0.0);
-    let mut chart = categorical_chart(area, title, y_label, x, top)?;
+    let top = y.top(series.iter().flat_map(|s| s.points.iter().map(|p| p.hi())));
+    let note = bars_note(series.iter().flat_map(|s| s.points.iter()));
+    let mut chart = categorical_chart(area, title, y_label, x, top, &note)?;
     for (k, s) in series.iter().enumerate() {
         // Offset the series a little so that their error bars do not hide each other.
         let dx = (k as f64 - (series.len() as f64 - 1.0) / 2.0) * 0.06;
@@ -122,22 +153,22 @@ where
         chart.draw_series(pts.iter().map(|&p| Circle::new(p, 5, color.filled()))).map_err(|e| anyhow!("{e:?}"))?;
         chart
             .draw_series(s.points.iter().enumerate().filter(|(_, p)| p.ci95.is_finite()).map(|(i, p)| {
-                ErrorBar::new_vertical(i as f64 + dx, p.lo().max(0.0), p.mean, p.hi(), color.stroke_width(2), 10)
+                ErrorBar::new_vertical(i as f64 + dx, y.clip(p.lo()), p.mean, y.clip(p.hi()), color.stroke_width(2), 10)
             }))
             .map_err(|e| anyhow!("{e:?}"))?;
     }
-    legend(&mut chart)?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     area.present().map_err(|e| anyhow!("{e:?}"))?;
     Ok(())
 }
 
 /// Mean (with 95 % error bars) per x category, one line per series: `stem.png` and `stem.svg`.
-pub fn lines(stem: &Path, title: &str, y_label: &str, x: &[String], series: &[Series]) -> anyhow::Result<()> {
+pub fn lines(stem: &Path, title: &str, y_label: &str, x: &[String], series: &[Series], y: YAxis) -> anyhow::Result<()> {
     font()?;
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
-    draw_lines(&BitMapBackend::new(&png, SIZE).into_drawing_area(), title, y_label, x, series)?;
-    draw_lines(&SVGBackend::new(&svg, SIZE).into_drawing_area(), title, y_label, x, series)?;
+    draw_lines(&BitMapBackend::new(&png, SIZE).into_drawing_area(), title, y_label, x, series, y)?;
+    draw_lines(&SVGBackend::new(&svg, SIZE).into_drawing_area(), title, y_label, x, series, y)?;
     Ok(())
 }
 
@@ -156,13 +187,15 @@ fn draw_bars<DB: DrawingBackend>(
     y_label: &str,
     bars: &[Bar],
     reference_name: &str,
+    y: YAxis,
 ) -> anyhow::Result<()>
 where
     DB::ErrorType: 'static,
 {
-    let top = y_range(bars.iter().flat_map(|b| [b.value.hi(), b.reference.unwrap_or(0.0)]), 0.0);
+    let top = y.top(bars.iter().flat_map(|b| [b.value.hi(), b.reference.unwrap_or(0.0)]));
     let labels: Vec<String> = bars.iter().map(|b| b.label.clone()).collect();
-    let mut chart = categorical_chart(area, title, y_label, &labels, top)?;
+    let note = bars_note(bars.iter().map(|b| &b.value));
+    let mut chart = categorical_chart(area, title, y_label, &labels, top, &note)?;
     for (i, b) in bars.iter().enumerate() {
         let color = PALETTE[i % PALETTE.len()];
         let x = i as f64;
@@ -175,15 +208,12 @@ where
                 .map_err(|e| anyhow!("{e:?}"))?;
         }
         if b.value.ci95.is_finite() {
+            // Whiskers only: the bar itself shows the mean.
+            let (lo, hi) = (y.clip(b.value.lo()), y.clip(b.value.hi()));
+            let whisker =
+                [vec![(x, lo), (x, hi)], vec![(x - 0.06, lo), (x + 0.06, lo)], vec![(x - 0.06, hi), (x + 0.06, hi)]];
             chart
-                .draw_series(std::iter::once(ErrorBar::new_vertical(
-                    x,
-                    b.value.lo().max(0.0),
-                    b.value.mean,
-                    b.value.hi(),
-                    BLACK.stroke_width(2),
-                    14,
-                )))
+                .draw_series(whisker.into_iter().map(|p| PathElement::new(p, BLACK.stroke_width(2))))
                 .map_err(|e| anyhow!("{e:?}"))?;
         }
     }
@@ -201,17 +231,25 @@ where
             .legend(|(x, y)| {
                 Polygon::new(vec![(x + 10, y - 6), (x + 16, y), (x + 10, y + 6), (x + 4, y)], BLACK.filled())
             });
-        legend(&mut chart)?;
+        // Bars fill the top of the chart: the legend goes low, over a bar's solid colour.
+        legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     }
     area.present().map_err(|e| anyhow!("{e:?}"))?;
     Ok(())
 }
 
-pub fn bars(stem: &Path, title: &str, y_label: &str, bars: &[Bar], reference_name: &str) -> anyhow::Result<()> {
+pub fn bars(
+    stem: &Path,
+    title: &str,
+    y_label: &str,
+    bars: &[Bar],
+    reference_name: &str,
+    y: YAxis,
+) -> anyhow::Result<()> {
     font()?;
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
-    draw_bars(&BitMapBackend::new(&png, SIZE).into_drawing_area(), title, y_label, bars, reference_name)?;
-    draw_bars(&SVGBackend::new(&svg, SIZE).into_drawing_area(), title, y_label, bars, reference_name)?;
+    draw_bars(&BitMapBackend::new(&png, SIZE).into_drawing_area(), title, y_label, bars, reference_name, y)?;
+    draw_bars(&SVGBackend::new(&svg, SIZE).into_drawing_area(), title, y_label, bars, reference_name, y)?;
     Ok(())
 }

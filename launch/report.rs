@@ -11,9 +11,10 @@ use serde_json::Value;
 
 use chapar_core::scenario::Method;
 
+use crate::claims::{Claim, PaperNumbers};
 use crate::experiment::by_config;
 use crate::plots::{self, Bar, Series};
-use crate::stats::{Estimate, diff_ci, linear_fit};
+use crate::stats::{Estimate, PerRun};
 use crate::sweep::Sweep;
 
 /// Flatten a JSON object into dotted columns; arrays become their length (`spots.len`).
@@ -86,36 +87,48 @@ fn num(v: &Value, path: &[&str]) -> Option<f64> {
     x.as_f64()
 }
 
-/// The paper's measures of one configuration, one value per run.
+/// The paper's measures of one configuration, and ours, one value per run (keyed by the run's
+/// index, so that configurations run on the same seeds can be compared run by run).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Measures {
-    pub successful: Vec<f64>,
-    pub green_found: Vec<f64>,
-    pub deployed_green: Vec<f64>,
+    pub successful: PerRun,
+    pub green_found: PerRun,
+    pub deployed_green: PerRun,
     /// Runs where nobody was unsuccessful have no absorption percentage and are left out.
-    pub absorption: Vec<f64>,
-    pub saturation: Vec<f64>,
-    pub starved: Vec<f64>,
-    pub all_found_tick: Vec<f64>,
-    /// Spots with at least one working robot at the end.
-    pub covered: Vec<f64>,
-    /// Mean tick at which the spots that were found were first found.
-    pub found_tick: Vec<f64>,
-    /// Absorption among the unsuccessful workers that are still alive at the end: absorbed /
-    /// (absorbed + working after a return + unabsorbed), from `robots[].outcome`.
-    pub absorption_survivors: Vec<f64>,
+    pub absorption: PerRun,
     /// Unsuccessful workers working at any later tick, by any path, percent (not the paper's
     /// measure: see `core/src/metrics.rs`).
-    pub eventually_working: Vec<f64>,
+    pub eventually_working: PerRun,
+    pub saturation: PerRun,
+    pub displaced: PerRun,
+    pub starved: PerRun,
+    /// 1 when every spot was found in the run, else 0.
+    pub all_found: PerRun,
+    /// The tick every spot had been found by, in the runs where they all were.
+    pub all_found_tick: PerRun,
+    /// Spots with at least one working robot at the end.
+    pub covered: PerRun,
+    /// Mean share of the spots' places taken after the threshold, percent.
+    pub fill: PerRun,
+    /// Mean tick at which the spots that were found were first found.
+    pub found_tick: PerRun,
+    /// Absorption among the unsuccessful workers that are still alive at the end: absorbed /
+    /// (absorbed + working after a return + unabsorbed), from `robots[].outcome`.
+    pub absorption_survivors: PerRun,
+    /// Trips (all kinds) that reached their goal, percent of those judged.
+    pub trips_reached: PerRun,
+    /// Ticks per trip that reached its goal.
+    pub trip_ticks: PerRun,
 }
 
 impl Measures {
     pub fn of(runs: &[&Value]) -> Self {
         let mut m = Measures::default();
-        for v in runs {
-            let push = |dst: &mut Vec<f64>, path: &[&str]| {
+        for (k, v) in runs.iter().enumerate() {
+            let run = v.get("run").and_then(Value::as_u64).unwrap_or(k as u64);
+            let push = |dst: &mut PerRun, path: &[&str]| {
                 if let Some(x) = num(v, path) {
-                    dst.push(x);
+                    dst.insert(run, x);
                 }
             };
             push(&mut m.successful, &["before_threshold", "successful"]);
@@ -124,25 +137,33 @@ impl Measures {
             push(&mut m.absorption, &["after_threshold", "absorption_pct"]);
             push(&mut m.eventually_working, &["after_threshold", "eventually_working_pct"]);
             push(&mut m.saturation, &["coverage", "saturation_events"]);
+            push(&mut m.displaced, &["coverage", "displaced"]);
             push(&mut m.starved, &["coverage", "starved_spots_at_end"]);
             push(&mut m.all_found_tick, &["coverage", "all_spots_found_tick"]);
+            push(&mut m.fill, &["coverage", "mean_fill_pct_after_threshold"]);
+            push(&mut m.trips_reached, &["trips", "all", "reached_pct"]);
+            push(&mut m.trip_ticks, &["trips", "all", "mean_ticks_reached"]);
+            if v.get("coverage").is_some() {
+                m.all_found
+                    .insert(run, if num(v, &["coverage", "all_spots_found_tick"]).is_some() { 1.0 } else { 0.0 });
+            }
             if let Some(robots) = v.get("robots").and_then(Value::as_array) {
                 let count =
                     |o: &str| robots.iter().filter(|r| r.get("outcome").and_then(Value::as_str) == Some(o)).count();
                 let absorbed = count("absorbed");
                 let unabsorbed = count("unabsorbed") + count("working_after_return");
                 if absorbed + unabsorbed > 0 {
-                    m.absorption_survivors.push(100.0 * absorbed as f64 / (absorbed + unabsorbed) as f64);
+                    m.absorption_survivors.insert(run, 100.0 * absorbed as f64 / (absorbed + unabsorbed) as f64);
                 }
             }
             if let (Some(spots), Some(uncovered)) =
                 (v.get("spots").and_then(Value::as_array), num(v, &["coverage", "uncovered_spots_at_end"]))
             {
-                m.covered.push(spots.len() as f64 - uncovered);
+                m.covered.insert(run, spots.len() as f64 - uncovered);
                 let found: Vec<f64> =
                     spots.iter().filter_map(|s| s.get("first_found_tick").and_then(Value::as_f64)).collect();
                 if !found.is_empty() {
-                    m.found_tick.push(found.iter().sum::<f64>() / found.len() as f64);
+                    m.found_tick.insert(run, found.iter().sum::<f64>() / found.len() as f64);
                 }
             }
         }
@@ -153,158 +174,30 @@ impl Measures {
 /// Experiment 1's environments, in the paper's order, with their number of green spots.
 pub const EXP1_ENVS: [(&str, f64); 4] = [("3g3b", 3.0), ("4g2b", 4.0), ("5g1b", 5.0), ("6g0b", 6.0)];
 
-/// The paper's Fig. 4 (left) absorption percentages (PAPER X2).
-pub fn paper_absorption(m: Method) -> f64 {
-    match m {
+/// The paper's Fig. 4 (left) absorption percentages (PAPER X2); None for a method the paper
+/// did not measure.
+pub fn paper_absorption(m: Method) -> Option<f64> {
+    Some(match m {
         Method::Static | Method::Dynamic => 76.0,
         Method::Decentralized => 87.09,
         Method::Centralized => 100.0,
+    })
+}
+
+/// What the absorption columns mean (the definitions are in `core/src/metrics.rs`).
+const ABSORPTION_NOTE: &str = "*Absorption* is the paper's measure (X2): of the workers alive and unsuccessful at the threshold, the share placed by decision making (W5-W7) before their first return to the nest; a start in a spot already full does not count. *Eventually working* is the share that worked at any later tick, by any path (a return, a recharge and a new search included). *Displaced*: workers that left a spot holding more than its capacity (W7). *Mean fill after T*: the share of all spots' places taken, averaged over the ticks after the threshold. *Trips reached*: trips to a chosen spot, a charger or a station that truly got there, of those that ended for navigation's sake.";
+
+/// "7 of 10 (mean tick 412)": the runs in which every spot was found, and when.
+fn all_found(m: &Measures) -> String {
+    let k = m.all_found.values().iter().filter(|&&x| x > 0.0).count();
+    let when = m.all_found_tick.est();
+    if m.all_found.is_empty() {
+        "–".into()
+    } else if k == 0 {
+        format!("0 of {}", m.all_found.len())
+    } else {
+        format!("{k} of {} (mean tick {:.0})", m.all_found.len(), when.mean)
     }
-}
-
-/// The numbers the claims are judged on.
-#[derive(Debug, Clone, Default)]
-pub struct PaperNumbers {
-    /// (env, method) → measures, experiment 1.
-    pub exp1: BTreeMap<(String, Method), Measures>,
-    /// method → measures, experiment 2.
-    pub exp2: BTreeMap<Method, Measures>,
-}
-
-/// One claim of the paper and whether our numbers bear it out.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Claim {
-    pub source: &'static str,
-    pub text: &'static str,
-    /// None when there are not enough runs to judge.
-    pub holds: Option<bool>,
-    pub numbers: String,
-}
-
-fn mean(v: &[f64]) -> f64 {
-    Estimate::of(v).mean
-}
-
-/// Judge every qualitative claim of PAPER X1 and X2 from the numbers.
-pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
-    let mut out = Vec::new();
-    let get = |env: &str, m: Method| n.exp1.get(&(env.to_string(), m));
-    let have_exp1 =
-        EXP1_ENVS.iter().all(|(e, _)| get(e, Method::Static).is_some() && get(e, Method::Dynamic).is_some());
-    if have_exp1 {
-        let m = |env: &str, meth: Method, f: fn(&Measures) -> &Vec<f64>| {
-            get(env, meth).map(|x| f(x).clone()).unwrap_or_default()
-        };
-        let succ = |env: &str, meth| m(env, meth, |x| &x.successful);
-        // X1, Fig. 3 right.
-        let (d, ci) = diff_ci(&succ("3g3b", Method::Dynamic), &succ("3g3b", Method::Static));
-        let equal = if ci.is_finite() { d.abs() <= ci } else { d.abs() < 0.5 };
-        out.push(Claim {
-            source: "X1, Fig. 3 right",
-            text: "In 3G3B both methods have the same number of successful robots before the threshold",
-            holds: Some(equal),
-            numbers: format!("dynamic - static = {d:+.2} (95 % CI ± {ci:.2})"),
-        });
-        let gaps: Vec<f64> =
-            EXP1_ENVS.iter().map(|(e, _)| mean(&succ(e, Method::Dynamic)) - mean(&succ(e, Method::Static))).collect();
-        out.push(Claim {
-            source: "X1, Fig. 3 right",
-            text: "In 4G2B, 5G1B and 6G0B method 2 (dynamic) has more successful robots than method 1",
-            holds: Some(gaps[1..].iter().all(|&g| g > 0.0)),
-            numbers: format!(
-                "gaps (dynamic - static) 4G2B {:+.2}, 5G1B {:+.2}, 6G0B {:+.2}",
-                gaps[1], gaps[2], gaps[3]
-            ),
-        });
-        out.push(Claim {
-            source: "X1, Fig. 3 right",
-            text: "The gap grows from the first environment to the fourth",
-            holds: Some(gaps.windows(2).all(|w| w[1] >= w[0]) && gaps[3] > gaps[0]),
-            numbers: format!(
-                "gaps 3G3B {:+.2}, 4G2B {:+.2}, 5G1B {:+.2}, 6G0B {:+.2}",
-                gaps[0], gaps[1], gaps[2], gaps[3]
-            ),
-        });
-        // X1, Fig. 3 left.
-        let xs: Vec<f64> = EXP1_ENVS.iter().map(|(_, g)| *g).collect();
-        let curve = |meth, f: fn(&Measures) -> &Vec<f64>| -> Vec<f64> {
-            EXP1_ENVS.iter().map(|(e, _)| mean(&m(e, meth, f))).collect()
-        };
-        let g1 = curve(Method::Static, |x| &x.green_found);
-        let g2 = curve(Method::Dynamic, |x| &x.green_found);
-        let (s1, _) = linear_fit(&xs, &g1);
-        let (s2, _) = linear_fit(&xs, &g2);
-        out.push(Claim {
-            source: "X1, Fig. 3 left",
-            text: "Method 2's curve of green spots found before the threshold is steeper than method 1's",
-            holds: Some(s2 > s1),
-            numbers: format!("slope per extra green spot: dynamic {s2:.3}, static {s1:.3}"),
-        });
-        // X1, Fig. 4 right.
-        let max1 = EXP1_ENVS.iter().flat_map(|(e, _)| m(e, Method::Static, |x| &x.deployed_green)).fold(0.0, f64::max);
-        out.push(Claim {
-            source: "X1, Fig. 4 right",
-            text: "Method 1 never has more than 5 robots deployed in green spots before the threshold (only 5 green foragers)",
-            holds: Some(max1 <= 5.0),
-            numbers: format!("largest in any run: {max1}"),
-        });
-        let d1 = curve(Method::Static, |x| &x.deployed_green);
-        let d2 = curve(Method::Dynamic, |x| &x.deployed_green);
-        let avg = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-        out.push(Claim {
-            source: "X1, Fig. 4 right",
-            text: "Method 2 has more robots deployed in green spots before the threshold than method 1",
-            holds: Some(avg(&d2) > avg(&d1)),
-            numbers: format!("mean over the environments: dynamic {:.2}, static {:.2}", avg(&d2), avg(&d1)),
-        });
-        let (slope2, r2) = linear_fit(&xs, &d2);
-        let first_step = d1[1] - d1[0];
-        let last_step = d1[3] - d1[2];
-        out.push(Claim {
-            source: "X1, Fig. 4 right",
-            text: "Method 2's curve rises linearly (R² ≥ 0.9, slope > 0), method 1's sub-linearly (its last step is smaller than its first)",
-            holds: Some(slope2 > 0.0 && r2 >= 0.9 && last_step < first_step),
-            numbers: format!(
-                "dynamic slope {slope2:.3}, R² {r2:.2}; static steps 3G3B→4G2B {first_step:+.2}, 5G1B→6G0B {last_step:+.2}"
-            ),
-        });
-    }
-    let have_exp2 = Method::ALL.iter().all(|m| n.exp2.contains_key(m));
-    if have_exp2 {
-        let a = |m: Method| n.exp2.get(&m).map(|x| x.absorption.clone()).unwrap_or_default();
-        let means: Vec<f64> = Method::ALL.iter().map(|&m| mean(&a(m))).collect();
-        let show = format!(
-            "static {:.1} %, dynamic {:.1} %, decentralized {:.1} %, centralized {:.1} %",
-            means[0], means[1], means[2], means[3]
-        );
-        let all4 = a(Method::Centralized);
-        out.push(Claim {
-            source: "X2, Fig. 4 left",
-            text: "Method 4 (centralized) absorbs 100 % of the unsuccessful robots",
-            holds: (!all4.is_empty()).then(|| all4.iter().all(|&x| (x - 100.0).abs() < 1e-9)),
-            numbers: format!("method 4: mean {:.1} %, lowest run {:.1} %", means[3], Estimate::of(&all4).min),
-        });
-        out.push(Claim {
-            source: "X2, Fig. 4 left",
-            text: "Method 4 has the highest absorption",
-            holds: Some(means[3] >= means[0] && means[3] >= means[1] && means[3] >= means[2]),
-            numbers: show.clone(),
-        });
-        out.push(Claim {
-            source: "X2, Fig. 4 left",
-            text: "Method 3 (decentralized) comes second, above methods 1 and 2",
-            holds: Some(means[2] > means[0] && means[2] > means[1]),
-            numbers: show.clone(),
-        });
-        let (d, ci) = diff_ci(&a(Method::Dynamic), &a(Method::Static));
-        out.push(Claim {
-            source: "X2, Fig. 4 left",
-            text: "Methods 1 and 2 absorb about the same share (the paper: about 76 % each)",
-            holds: Some(if ci.is_finite() { d.abs() <= ci } else { d.abs() < 5.0 }),
-            numbers: format!("dynamic - static = {d:+.1} points (95 % CI ± {ci:.1})"),
-        });
-    }
-    out
 }
 
 fn paper_numbers(sweep: &Sweep, runs: &[Value]) -> PaperNumbers {
@@ -342,75 +235,10 @@ fn robustness_measures(sweep: &Sweep, runs: &[Value]) -> BTreeMap<(String, Metho
         .collect()
 }
 
-/// PAPER F1-F3, judged from the robustness numbers: absorption after the threshold among the
-/// unsuccessful workers that survive (the failed ones cannot be absorbed, and counting them
-/// would only measure that they failed); the plain absorption is shown beside it.
-pub fn robustness_claims(m: &BTreeMap<(String, Method), Measures>) -> Vec<Claim> {
-    let get = |case: &str, meth: Method, f: fn(&Measures) -> &Vec<f64>| {
-        m.get(&(case.to_string(), meth)).map(|x| f(x).clone())
-    };
-    let diff = |case: &str, meth: Method| -> Option<((f64, f64), (f64, f64))> {
-        let s = diff_ci(
-            &get(case, meth, |x| &x.absorption_survivors)?,
-            &get("workers-0", meth, |x| &x.absorption_survivors)?,
-        );
-        let a = diff_ci(&get(case, meth, |x| &x.absorption)?, &get("workers-0", meth, |x| &x.absorption)?);
-        Some((s, a))
-    };
-    let show = |what: &str, ((d, ci), (da, cia)): ((f64, f64), (f64, f64))| {
-        format!("{what} - none: survivors {d:+.1} points (95 % CI ± {ci:.1}); all unsuccessful {da:+.1} (± {cia:.1})")
-    };
-    let mut out = Vec::new();
-    for meth in [Method::Static, Method::Dynamic] {
-        if let Some(x) = diff("workers-5", meth) {
-            out.push(Claim {
-                source: "F1",
-                text: if meth == Method::Static {
-                    "Method 1: when 5 of the 10 workers fail at the threshold, the others are absorbed as well as before"
-                } else {
-                    "Method 2: when 5 of the 10 workers fail at the threshold, the others are absorbed as well as before"
-                },
-                holds: x.0.1.is_finite().then_some(x.0.0.abs() <= x.0.1),
-                numbers: show("5 failures", x),
-            });
-        }
-    }
-    if let Some(x) = diff("couriers-3", Method::Decentralized) {
-        out.push(Claim {
-            source: "F2",
-            text: "Method 3: losing its Chapars only slows communication: absorption is kept",
-            holds: x.0.1.is_finite().then_some(x.0.0.abs() <= x.0.1),
-            numbers: show("3 couriers killed", x),
-        });
-    }
-    let station3 = diff("station-middle", Method::Decentralized);
-    if let Some(x) = station3 {
-        out.push(Claim {
-            source: "F2",
-            text: "Method 3: losing the middle station of the chain lowers absorption",
-            holds: x.0.1.is_finite().then_some(x.0.0 < -x.0.1),
-            numbers: show("middle station killed", x),
-        });
-    }
-    if let (Some(x4), Some(x3)) = (diff("station-only", Method::Centralized), station3) {
-        out.push(Claim {
-            source: "F3",
-            text: "Method 4: losing its only station reduces absorption greatly, more than losing a station reduces method 3's",
-            holds: x4.0.1.is_finite().then_some(x4.0.0 < -x4.0.1 && x4.0.0 < x3.0.0),
-            numbers: format!("{}; method 3's middle station: {:+.1} points", show("method 4, station killed", x4), x3.0.0),
-        });
-    }
-    out
-}
-
 fn claim_lines(s: &mut String, claims: Vec<Claim>) {
+    let _ = writeln!(s, "{}\n", crate::claims::rules());
     for c in claims {
-        let verdict = match c.holds {
-            Some(true) => "**holds**",
-            Some(false) => "**does not hold**",
-            None => "**cannot be judged**",
-        };
-        let _ = writeln!(s, "- {verdict} — {} ({}): {}.", c.text, c.source, c.numbers);
+        let _ = writeln!(s, "- **{}** — {} ({}): {}.", c.verdict.text(), c.text, c.source, c.numbers);
     }
 }
 
@@ -439,7 +267,7 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
         sweep.ticks.map_or(String::new(), |t| format!(", {t} ticks per run"))
     );
     let grouped = by_config(sweep, runs);
-    let est = |v: &Vec<f64>| Estimate::of(v).show();
+    let est = |v: &PerRun| v.est().show();
     // The configurations of one experiment, with their measures.
     let configs = |exp: Option<&'static str>| {
         grouped
@@ -476,6 +304,7 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
                 }),
             );
             let _ = writeln!(s, "\n## Experiment 2 (PAPER X2): all four methods after the threshold, 3G3B\n");
+            let _ = writeln!(s, "{}\n", ABSORPTION_NOTE);
             md_table(
                 &mut s,
                 &[
@@ -483,24 +312,30 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
                     "runs",
                     "absorption %",
                     "paper",
+                    "eventually working %",
                     "saturation events",
-                    "starved spots at end",
-                    "tick all spots found",
+                    "displaced",
+                    "mean fill after T %",
+                    "trips reached %",
+                    "runs that found every spot",
                 ],
                 configs(Some("exp2")).map(|(c, n, m)| {
                     vec![
                         c.method.to_string(),
                         n.to_string(),
                         format!("{} (n = {})", est(&m.absorption), m.absorption.len()),
-                        paper_absorption(c.method).to_string(),
+                        paper_absorption(c.method).map_or("—".into(), |p| p.to_string()),
+                        est(&m.eventually_working),
                         est(&m.saturation),
-                        est(&m.starved),
-                        format!("{} (n = {})", est(&m.all_found_tick), m.all_found_tick.len()),
+                        est(&m.displaced),
+                        est(&m.fill),
+                        est(&m.trips_reached),
+                        all_found(&m),
                     ]
                 }),
             );
             let _ = writeln!(s, "\n## The paper's claims, judged from these numbers\n");
-            claim_lines(&mut s, claims(&paper_numbers(sweep, runs)));
+            claim_lines(&mut s, crate::claims::claims(&paper_numbers(sweep, runs)));
         }
         Kind::Robustness => {
             let threshold = runs.first().and_then(|v| v.get("threshold_tick")).and_then(Value::as_u64).unwrap_or(0);
@@ -516,10 +351,11 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
                     "runs",
                     "absorption %",
                     "absorption % of survivors",
-                    "covered spots at end",
-                    "starved spots at end",
+                    "eventually working %",
+                    "mean fill after T %",
                     "mean tick a spot was found",
                     "saturation",
+                    "displaced",
                 ],
                 configs(None).map(|(c, n, m)| {
                     vec![
@@ -528,15 +364,16 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
                         n.to_string(),
                         est(&m.absorption),
                         est(&m.absorption_survivors),
-                        est(&m.covered),
-                        est(&m.starved),
+                        est(&m.eventually_working),
+                        est(&m.fill),
                         est(&m.found_tick),
                         est(&m.saturation),
+                        est(&m.displaced),
                     ]
                 }),
             );
             let _ = writeln!(s, "\n## The paper's robustness arguments (PAPER F1-F3), measured\n");
-            claim_lines(&mut s, robustness_claims(&robustness_measures(sweep, runs)));
+            claim_lines(&mut s, crate::claims::robustness_claims(&robustness_measures(sweep, runs)));
         }
         Kind::Scale => {
             md_table(
@@ -547,10 +384,11 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
                     "runs",
                     "robots",
                     "absorption %",
-                    "covered spots at end",
+                    "eventually working %",
+                    "mean fill after T %",
                     "spots",
-                    "starved at end",
                     "saturation",
+                    "trips reached %",
                     "ticks/s",
                 ],
                 configs(None).map(|(c, n, m)| {
@@ -570,10 +408,11 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
                         n.to_string(),
                         agents.to_string(),
                         est(&m.absorption),
-                        est(&m.covered),
+                        est(&m.eventually_working),
+                        est(&m.fill),
                         spots.to_string(),
-                        est(&m.starved),
                         est(&m.saturation),
+                        est(&m.trips_reached),
                         format!("{:.0}", Estimate::of(&tps).mean),
                     ]
                 }),
@@ -615,7 +454,7 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
 fn paper_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
     let n = paper_numbers(sweep, runs);
     let x: Vec<String> = EXP1_ENVS.iter().map(|(e, _)| e.to_uppercase()).collect();
-    let series = |f: fn(&Measures) -> &Vec<f64>| -> Vec<Series> {
+    let series = |f: fn(&Measures) -> &PerRun| -> Vec<Series> {
         [(Method::Static, plots::BLUE_), (Method::Dynamic, plots::ORANGE_)]
             .iter()
             .map(|&(m, color)| Series {
@@ -623,20 +462,20 @@ fn paper_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
                 color,
                 points: EXP1_ENVS
                     .iter()
-                    .map(|(e, _)| Estimate::of(n.exp1.get(&(e.to_string(), m)).map_or(&[][..], |x| f(x).as_slice())))
+                    .map(|(e, _)| n.exp1.get(&(e.to_string(), m)).map_or_else(|| Estimate::of(&[]), |x| f(x).est()))
                     .collect(),
             })
             .collect()
     };
     if !n.exp1.is_empty() {
-        type Pick = fn(&Measures) -> &Vec<f64>;
+        type Pick = fn(&Measures) -> &PerRun;
         let figures: [(&str, &str, &str, Pick); 3] = [
             ("fig3-left", "Green spots found before the threshold", "green spots", |m| &m.green_found),
             ("fig3-right", "Successful robots before the threshold", "robots", |m| &m.successful),
             ("fig4-right", "Robots deployed in green spots before the threshold", "robots", |m| &m.deployed_green),
         ];
         for (stem, title, y, pick) in figures {
-            plots::lines(&out.join(stem), title, y, &x, &series(pick))?;
+            plots::lines(&out.join(stem), title, y, &x, &series(pick), plots::YAxis::Free)?;
         }
     }
     if !n.exp2.is_empty() {
@@ -644,27 +483,30 @@ fn paper_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
             .iter()
             .map(|&m| Bar {
                 label: format!("{} {m}", Method::ALL.iter().position(|x| *x == m).map_or(0, |i| i + 1)),
-                value: Estimate::of(n.exp2.get(&m).map_or(&[][..], |x| x.absorption.as_slice())),
-                reference: Some(paper_absorption(m)),
+                value: n.exp2.get(&m).map_or_else(|| Estimate::of(&[]), |x| x.absorption.est()),
+                reference: paper_absorption(m),
             })
             .collect();
-        plots::bars(&out.join("fig4-left"), "Absorption after the threshold (3G3B)", "absorption %", &bars, "paper")?;
+        plots::bars(
+            &out.join("fig4-left"),
+            "Absorption after the threshold (3G3B)",
+            "absorption %",
+            &bars,
+            "paper",
+            plots::YAxis::Percent,
+        )?;
     }
     Ok(())
 }
 
 fn sweep_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
     let grouped = by_config(sweep, runs);
-    let bars = |f: fn(&Measures) -> &Vec<f64>| -> Vec<Bar> {
+    let bars = |f: fn(&Measures) -> &PerRun| -> Vec<Bar> {
         grouped
             .iter()
             .map(|(ci, rows)| {
                 let c = &sweep.configs[*ci];
-                Bar {
-                    label: format!("{} {}", c.env, c.method),
-                    value: Estimate::of(f(&Measures::of(rows))),
-                    reference: None,
-                }
+                Bar { label: format!("{} {}", c.env, c.method), value: f(&Measures::of(rows)).est(), reference: None }
             })
             .collect()
     };
@@ -674,6 +516,7 @@ fn sweep_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
         "absorption %",
         &bars(|m| &m.absorption),
         "",
+        plots::YAxis::Percent,
     )?;
     plots::bars(
         &out.join("successful"),
@@ -681,6 +524,7 @@ fn sweep_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
         "robots",
         &bars(|m| &m.successful),
         "",
+        plots::YAxis::Free,
     )?;
     Ok(())
 }
@@ -688,7 +532,7 @@ fn sweep_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
 fn robustness_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
     let m = robustness_measures(sweep, runs);
     let x: Vec<String> = crate::sweep::ROBUSTNESS_WORKER_FAILURES.iter().map(|k| k.to_string()).collect();
-    let series = |f: fn(&Measures) -> &Vec<f64>| -> Vec<Series> {
+    let series = |f: fn(&Measures) -> &PerRun| -> Vec<Series> {
         Method::ALL
             .iter()
             .enumerate()
@@ -697,25 +541,30 @@ fn robustness_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Resu
                 color: plots::PALETTE[i],
                 points: crate::sweep::ROBUSTNESS_WORKER_FAILURES
                     .iter()
-                    .map(|k| Estimate::of(m.get(&(format!("workers-{k}"), meth)).map_or(&[][..], |x| f(x).as_slice())))
+                    .map(|k| m.get(&(format!("workers-{k}"), meth)).map_or_else(|| Estimate::of(&[]), |x| f(x).est()))
                     .collect(),
             })
             .collect()
     };
-    type Pick = fn(&Measures) -> &Vec<f64>;
-    let figures: [(&str, &str, &str, Pick); 4] = [
-        ("robust-absorption", "Absorption vs workers failed at the threshold", "absorption %", |x| &x.absorption),
+    type Pick = fn(&Measures) -> &PerRun;
+    use plots::YAxis::{Free, Percent};
+    let figures: [(&str, &str, &str, plots::YAxis, Pick); 5] = [
+        ("robust-absorption", "Absorption vs workers failed at the threshold", "absorption %", Percent, |x| {
+            &x.absorption
+        }),
         (
             "robust-absorption-survivors",
             "Absorption of the surviving workers vs workers failed",
             "absorption % (survivors)",
+            Percent,
             |x| &x.absorption_survivors,
         ),
-        ("robust-coverage", "Spots covered at the end vs workers failed", "covered spots", |x| &x.covered),
-        ("robust-time", "Mean tick a spot was first found vs workers failed", "tick", |x| &x.found_tick),
+        ("robust-coverage", "Spots covered at the end vs workers failed", "covered spots", Free, |x| &x.covered),
+        ("robust-fill", "Places taken after the threshold vs workers failed", "mean fill %", Percent, |x| &x.fill),
+        ("robust-time", "Mean tick a spot was first found vs workers failed", "tick", Free, |x| &x.found_tick),
     ];
-    for (stem, title, y, pick) in figures {
-        plots::lines(&out.join(stem), title, y, &x, &series(pick))?;
+    for (stem, title, y, axis, pick) in figures {
+        plots::lines(&out.join(stem), title, y, &x, &series(pick), axis)?;
     }
     let cases: Vec<Bar> = [
         ("workers-0", Method::Decentralized, "3: none"),
@@ -730,7 +579,7 @@ fn robustness_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Resu
     .iter()
     .map(|(case, meth, label)| Bar {
         label: label.to_string(),
-        value: Estimate::of(m.get(&(case.to_string(), *meth)).map_or(&[][..], |x| x.absorption_survivors.as_slice())),
+        value: m.get(&(case.to_string(), *meth)).map_or_else(|| Estimate::of(&[]), |x| x.absorption_survivors.est()),
         reference: None,
     })
     .collect();
@@ -740,6 +589,7 @@ fn robustness_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Resu
         "absorption % (survivors)",
         &cases,
         "",
+        plots::YAxis::Percent,
     )?;
     Ok(())
 }
@@ -768,47 +618,13 @@ fn scale_measures(sweep: &Sweep, runs: &[Value]) -> ScaleData {
     ScaleData { sizes, measures: m, ticks_per_s: tps }
 }
 
-/// PAPER F4: methods 1-3 keep their efficiency as the swarm grows, method 4 does not. Judged on
-/// absorption, smallest against largest swarm.
+/// PAPER F4 on a scale sweep's runs: smallest against largest swarm.
 pub fn scale_claims(sweep: &Sweep, runs: &[Value]) -> Vec<Claim> {
-    let ScaleData { sizes, measures: m, .. } = scale_measures(sweep, runs);
-    let (Some(&lo), Some(&hi)) = (sizes.first(), sizes.last()) else { return Vec::new() };
-    if lo == hi {
-        return Vec::new();
+    let ScaleData { sizes, measures, .. } = scale_measures(sweep, runs);
+    match (sizes.first(), sizes.last()) {
+        (Some(&lo), Some(&hi)) => crate::claims::scale_claims(lo, hi, &measures),
+        _ => Vec::new(),
     }
-    let d = |meth: Method| -> Option<(f64, f64)> {
-        Some(diff_ci(&m.get(&(hi, meth))?.absorption, &m.get(&(lo, meth))?.absorption))
-    };
-    let mut out = Vec::new();
-    let kept: Vec<(Method, f64, f64)> = [Method::Static, Method::Dynamic, Method::Decentralized]
-        .iter()
-        .filter_map(|&x| d(x).map(|(a, b)| (x, a, b)))
-        .collect();
-    if kept.len() == 3 {
-        out.push(Claim {
-            source: "F4",
-            text: "Methods 1-3 keep their absorption from the smallest to the largest swarm",
-            holds: kept
-                .iter()
-                .all(|(_, _, ci)| ci.is_finite())
-                .then(|| kept.iter().all(|(_, diff, ci)| diff.abs() <= *ci || *diff >= 0.0)),
-            numbers: kept
-                .iter()
-                .map(|(x, diff, ci)| format!("{x} {diff:+.1} (± {ci:.1})"))
-                .collect::<Vec<_>>()
-                .join(", ")
-                + &format!(" points, {hi} vs {lo} workers"),
-        });
-    }
-    if let Some((diff, ci)) = d(Method::Centralized) {
-        out.push(Claim {
-            source: "F4",
-            text: "Method 4 does not scale: its absorption falls as the swarm grows",
-            holds: ci.is_finite().then_some(diff < -ci),
-            numbers: format!("centralized {diff:+.1} points (95 % CI ± {ci:.1}), {hi} vs {lo} workers"),
-        });
-    }
-    out
 }
 
 fn scale_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
@@ -826,8 +642,8 @@ fn scale_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
             .collect()
     };
     let m = &m;
-    let pick = |f: fn(&Measures) -> &Vec<f64>| {
-        move |n: u32, meth: Method| Estimate::of(m.get(&(n, meth)).map_or(&[][..], |x| f(x).as_slice()))
+    let pick = |f: fn(&Measures) -> &PerRun| {
+        move |n: u32, meth: Method| m.get(&(n, meth)).map_or_else(|| Estimate::of(&[]), |x| f(x).est())
     };
     plots::lines(
         &out.join("scale-absorption"),
@@ -835,13 +651,15 @@ fn scale_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
         "absorption %",
         &x,
         &series(&pick(|x| &x.absorption)),
+        plots::YAxis::Percent,
     )?;
     plots::lines(
         &out.join("scale-coverage"),
-        "Spots covered at the end vs swarm size",
-        "covered spots",
+        "Places taken after the threshold vs swarm size",
+        "mean fill %",
         &x,
-        &series(&pick(|x| &x.covered)),
+        &series(&pick(|x| &x.fill)),
+        plots::YAxis::Percent,
     )?;
     plots::lines(
         &out.join("scale-ticks"),
@@ -849,6 +667,7 @@ fn scale_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
         "ticks/s",
         &x,
         &series(&|n, meth| Estimate::of(tps.get(&(n, meth)).map_or(&[][..], Vec::as_slice))),
+        plots::YAxis::Free,
     )?;
     Ok(())
 }
@@ -870,62 +689,6 @@ pub fn write_all(sweep: &Sweep, out: &Path, runs: &[Value], kind: Kind) -> anyho
 mod tests {
     use super::*;
 
-    fn measures(successful: &[f64], green: &[f64], deployed: &[f64], absorption: &[f64]) -> Measures {
-        Measures {
-            successful: successful.to_vec(),
-            green_found: green.to_vec(),
-            deployed_green: deployed.to_vec(),
-            absorption: absorption.to_vec(),
-            ..Measures::default()
-        }
-    }
-
-    /// Numbers shaped exactly like the paper's description.
-    fn as_the_paper_says() -> PaperNumbers {
-        let mut n = PaperNumbers::default();
-        let static_succ = [[3.0, 3.2], [3.1, 3.3], [3.0, 3.2], [3.1, 3.1]];
-        let dyn_succ = [[3.0, 3.2], [3.8, 4.0], [4.6, 4.8], [5.6, 5.8]];
-        for (k, (env, g)) in EXP1_ENVS.iter().enumerate() {
-            let d1 = [2.0 + (k as f64).sqrt(), 2.0 + (k as f64).sqrt()];
-            let d2 = [2.0 + 1.5 * k as f64, 2.0 + 1.5 * k as f64];
-            n.exp1.insert((env.to_string(), Method::Static), measures(&static_succ[k], &[g * 0.3, g * 0.3], &d1, &[]));
-            n.exp1.insert((env.to_string(), Method::Dynamic), measures(&dyn_succ[k], &[g * 0.5, g * 0.5], &d2, &[]));
-        }
-        n.exp2.insert(Method::Static, measures(&[], &[], &[], &[70.0, 80.0, 78.0]));
-        n.exp2.insert(Method::Dynamic, measures(&[], &[], &[], &[72.0, 79.0, 77.0]));
-        n.exp2.insert(Method::Decentralized, measures(&[], &[], &[], &[85.0, 90.0, 86.0]));
-        n.exp2.insert(Method::Centralized, measures(&[], &[], &[], &[100.0, 100.0, 100.0]));
-        n
-    }
-
-    #[test]
-    fn claims_hold_on_numbers_shaped_like_the_papers() {
-        let c = claims(&as_the_paper_says());
-        assert_eq!(c.len(), 11);
-        for claim in &c {
-            assert_eq!(claim.holds, Some(true), "{claim:?}");
-        }
-    }
-
-    #[test]
-    fn claims_fail_on_numbers_that_contradict_them() {
-        let mut n = as_the_paper_says();
-        // Method 4 loses a robot in one run; method 3 falls below method 1.
-        n.exp2.insert(Method::Centralized, measures(&[], &[], &[], &[100.0, 90.0, 100.0]));
-        n.exp2.insert(Method::Decentralized, measures(&[], &[], &[], &[60.0, 65.0, 62.0]));
-        // The dynamic method is no better than the static one in 6G0B.
-        n.exp1.insert(("6g0b".into(), Method::Dynamic), measures(&[3.0, 3.0], &[1.0, 1.0], &[1.0, 1.0], &[]));
-        let c = claims(&n);
-        let by_text = |t: &str| c.iter().find(|x| x.text.starts_with(t)).map(|x| x.holds);
-        assert_eq!(by_text("Method 4 (centralized) absorbs 100 %"), Some(Some(false)));
-        assert_eq!(by_text("Method 3 (decentralized) comes second"), Some(Some(false)));
-        assert_eq!(by_text("In 4G2B, 5G1B and 6G0B"), Some(Some(false)));
-        assert_eq!(by_text("The gap grows"), Some(Some(false)));
-        assert_eq!(by_text("Method 2's curve rises linearly"), Some(Some(false)));
-        // Untouched claims still hold.
-        assert_eq!(by_text("Methods 1 and 2 absorb about the same"), Some(Some(true)));
-    }
-
     #[test]
     fn flatten_makes_dotted_columns() {
         let v: Value = serde_json::json!({"a": 1, "b": {"c": null, "d": "x,y"}, "e": [1, 2]});
@@ -935,5 +698,17 @@ mod tests {
         assert_eq!(out.get("b.c").map(String::as_str), Some(""));
         assert_eq!(out.get("e.len").map(String::as_str), Some("2"));
         assert_eq!(csv_field("x,y"), "\"x,y\"");
+    }
+
+    #[test]
+    fn measures_are_kept_by_run_whatever_the_order_of_the_file() {
+        let runs: Vec<Value> = [3u64, 0, 2]
+            .iter()
+            .map(|&r| serde_json::json!({"run": r, "after_threshold": {"absorption_pct": r as f64 * 10.0}}))
+            .collect();
+        let refs: Vec<&Value> = runs.iter().collect();
+        let m = Measures::of(&refs);
+        assert_eq!(m.absorption.values(), vec![0.0, 20.0, 30.0]);
+        assert_eq!(m.absorption.get(3), Some(30.0));
     }
 }

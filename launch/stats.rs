@@ -65,16 +65,35 @@ impl Estimate {
     }
 }
 
-/// 95 % interval of the difference of two means (Welch, conservative df = min(n) - 1).
-pub fn diff_ci(a: &[f64], b: &[f64]) -> (f64, f64) {
-    let (ea, eb) = (Estimate::of(a), Estimate::of(b));
-    let d = ea.mean - eb.mean;
-    if ea.n < 2 || eb.n < 2 {
-        return (d, f64::NAN);
+/// One value per run (the run's index in its configuration; run k has seed + k), so that two
+/// configurations run on the same seeds can be compared run by run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PerRun(pub std::collections::BTreeMap<u64, f64>);
+
+impl PerRun {
+    #[cfg(test)]
+    pub fn from_pairs(pairs: &[(u64, f64)]) -> Self {
+        PerRun(pairs.iter().copied().collect())
     }
-    let var = |v: &[f64], m: f64| v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
-    let se = (var(a, ea.mean) / ea.n as f64 + var(b, eb.mean) / eb.n as f64).sqrt();
-    (d, t95(ea.n.min(eb.n) - 1) * se)
+    pub fn insert(&mut self, run: u64, value: f64) {
+        self.0.insert(run, value);
+    }
+    /// The values in run order.
+    pub fn values(&self) -> Vec<f64> {
+        self.0.values().copied().collect()
+    }
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+    pub fn est(&self) -> Estimate {
+        Estimate::of(&self.values())
+    }
+    pub fn get(&self, run: u64) -> Option<f64> {
+        self.0.get(&run).copied()
+    }
 }
 
 /// Least-squares slope and R^2 of y on x.

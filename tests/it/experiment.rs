@@ -1,7 +1,7 @@
 //! `chapar experiment`: outputs, resume, refusal of other parameters, sweep files. Multi-process
 //! runs, serialized with the runtime tests.
 
-use crate::util::{chapar, output, repo, serial, stderr};
+use crate::util::{chapar, output, repo, serial, stderr, verdicts};
 
 fn lines(path: &std::path::Path) -> usize {
     std::fs::read_to_string(path).map_or(0, |t| t.lines().count())
@@ -35,7 +35,12 @@ fn paper_sweep_writes_everything_resumes_and_refuses_other_parameters() {
     assert!(header.starts_with("experiment,env,method,run,seed,"), "{header}");
     assert!(header.contains("after_threshold.absorption_pct") && header.contains("radio.deliveries"), "{header}");
     let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary");
-    assert!(summary.contains("87.09") && summary.contains("holds"), "{summary}");
+    // Every claim of X1 and X2 is judged (the verdicts themselves are tested on made-up numbers
+    // in launch/claims.rs); one run per configuration has no interval, so none is shown.
+    let v = verdicts(&summary);
+    assert_eq!(v.len(), 12, "{summary}");
+    assert!(v.iter().all(|x| x == "not shown" || x == "holds by construction"), "{v:?}");
+    assert!(summary.contains("eventually working"), "{summary}");
     let first_record: serde_json::Value = serde_json::from_str(
         std::fs::read_to_string(out.join("runs.jsonl")).expect("jsonl").lines().next().unwrap_or("{}"),
     )
@@ -125,7 +130,7 @@ fn the_scale_experiment_runs_every_size_and_method() {
         assert!(out.join(format!("{fig}.png")).is_file() && out.join(format!("{fig}.svg")).is_file(), "{fig}");
     }
     let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary");
-    assert!(summary.contains("(F4)"), "{summary}");
+    assert_eq!(verdicts(&summary).len(), 2, "both halves of F4: {summary}");
     let big = std::fs::read_to_string(out.join("scenarios/scale-8.toml")).expect("scaled scenario");
     assert!(big.contains("count = 8"), "{big}");
 }

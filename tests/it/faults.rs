@@ -241,11 +241,18 @@ fn the_robustness_experiment_writes_its_tables_and_figures() {
     let csv = std::fs::read_to_string(out.join("robustness.csv")).expect("csv");
     assert_eq!(csv.lines().count(), 1 + 22);
     assert!(csv.contains("station-only") && csv.contains("workers-5"), "{csv}");
-    for fig in ["robust-absorption", "robust-absorption-survivors", "robust-coverage", "robust-time", "robust-chapar"] {
+    for fig in [
+        "robust-absorption",
+        "robust-absorption-survivors",
+        "robust-coverage",
+        "robust-fill",
+        "robust-time",
+        "robust-chapar",
+    ] {
         assert!(out.join(format!("{fig}.png")).is_file() && out.join(format!("{fig}.svg")).is_file(), "{fig}");
     }
     let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary");
-    assert!(summary.contains("(F1)") && summary.contains("(F3)"), "{summary}");
+    assert_eq!(crate::util::verdicts(&summary).len(), 5, "F1 twice, F2 twice, F3: {summary}");
     // Every run of a failure case reports its failures.
     let runs = std::fs::read_to_string(out.join("runs.jsonl")).expect("jsonl");
     for line in runs.lines() {

@@ -47,6 +47,23 @@ pub fn processes_with(needle: &str) -> Vec<(i32, String)> {
     out
 }
 
+/// The verdicts of the claim lines of a summary (`- **holds** — ...`), each checked to be one
+/// of the four the judge gives.
+pub fn verdicts(summary: &str) -> Vec<String> {
+    let out: Vec<String> = summary
+        .lines()
+        .filter_map(|l| l.strip_prefix("- **"))
+        .filter_map(|l| l.split_once("**").map(|(v, _)| v.to_string()))
+        .collect();
+    for v in &out {
+        assert!(
+            ["holds", "does not hold", "not shown", "holds by construction"].contains(&v.as_str()),
+            "`{v}` is not a verdict"
+        );
+    }
+    out
+}
+
 /// Wait until `f` holds, checking every 20 ms, for at most `timeout`.
 pub fn wait_for(timeout: std::time::Duration, mut f: impl FnMut() -> bool) -> bool {
     let start = std::time::Instant::now();
