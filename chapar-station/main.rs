@@ -1,4 +1,4 @@
-//! `chapar-station`: one Chapar station (PAPER C1, K1) as its own process. A thin shell around
+//! `chapar-station`: one Chapar station (PAPER C1, PAPER K1) as its own process. A thin shell around
 //! the `core` station controller; see `shell.rs`.
 
 use std::path::PathBuf;

@@ -1,5 +1,6 @@
-//! The paper's claims (PAPER X1, X2, F1-F4), each judged from our numbers by the rules of
-//! [`crate::judge`]: a difference with its 95 % interval, "about" against a stated tolerance.
+//! The paper's claims (PAPER X1, PAPER X2, PAPER F1, PAPER F2, PAPER F3, PAPER F4), each judged
+//! from our numbers by the rules of [`crate::judge`]: a difference with its 95 % interval,
+//! "about" against a stated tolerance.
 
 use std::collections::BTreeMap;
 
@@ -52,7 +53,7 @@ fn across_envs(n: &PaperNumbers, m: Method, pick: fn(&Measures) -> &PerRun, f: i
     out
 }
 
-/// Judge every claim of PAPER X1 and X2 that the numbers cover.
+/// Judge every claim of PAPER X1 and PAPER X2 that the numbers cover.
 pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
     let mut out = Vec::new();
     let get = |env: &str, m: Method| n.exp1.get(&(env.to_string(), m));
@@ -61,7 +62,7 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
     if have_exp1 {
         let pick = |env: &str, m: Method, f: fn(&Measures) -> &PerRun| get(env, m).map(f).cloned().unwrap_or_default();
         let succ = |env: &str, m| pick(env, m, |x| &x.successful);
-        // X1, Fig. 3 right.
+        // PAPER X1, Fig. 3 right.
         let d = diff(&succ("3g3b", Method::Dynamic), &succ("3g3b", Method::Static));
         out.push(Claim {
             source: "X1, Fig. 3 right",
@@ -102,7 +103,7 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
             verdict: more(gap_slope),
             numbers: format!("growth of the gap per environment (slope, per seed) {}", gap_slope.show()),
         });
-        // X1, Fig. 3 left: the slope of each method's curve, per seed.
+        // PAPER X1, Fig. 3 left: the slope of each method's curve, per seed.
         let greens: Vec<f64> = EXP1_ENVS.iter().map(|(_, g)| *g).collect();
         let slope = |m| across_envs(n, m, |x| &x.green_found, |ys| linear_fit(&greens, ys).0);
         let (s1, s2) = (slope(Method::Static), slope(Method::Dynamic));
@@ -118,7 +119,7 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
                 d.show()
             ),
         });
-        // X1, Fig. 4 right.
+        // PAPER X1, Fig. 4 right.
         let max1 = EXP1_ENVS
             .iter()
             .flat_map(|(e, _)| pick(e, Method::Static, |x| &x.deployed_green).values())
@@ -208,7 +209,7 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
     out
 }
 
-/// PAPER F1-F3, judged from the robustness numbers by (case, method): absorption after the
+/// PAPER F1, PAPER F2, PAPER F3, judged from the robustness numbers by (case, method): absorption after the
 /// threshold among the unsuccessful workers that survive (the failed ones cannot be absorbed,
 /// and counting them would only measure that they failed); the plain absorption is shown
 /// beside it.

@@ -29,7 +29,7 @@ use crate::sweep::{self, Sweep};
 
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
-    /// `paper` (the paper's two experiments), `robustness` (failures, PAPER F1-F3), `scale`
+    /// `paper` (the paper's two experiments), `robustness` (failures, PAPER F1, PAPER F2, PAPER F3), `scale`
     /// (swarm size, PAPER F4), or a sweep file (SWEEP.toml).
     pub what: String,
     /// Runs per configuration (paper: 10).

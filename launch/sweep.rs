@@ -72,7 +72,7 @@ fn place_scenario(out: &Path, name: &str, text: &str) -> Result<(String, String)
     Ok((rel, fnv(text)))
 }
 
-/// The paper's two experiments (PAPER X1, X2).
+/// The paper's two experiments (PAPER X1, PAPER X2).
 pub fn paper(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Result<Sweep, Failure> {
     let mut configs = Vec::new();
     for (name, text) in PAPER_SCENARIOS {
@@ -96,7 +96,7 @@ pub fn paper(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Result<Swe
 /// Worker failures the robustness study applies at the threshold.
 pub const ROBUSTNESS_WORKER_FAILURES: [u16; 4] = [0, 1, 3, 5];
 
-/// The robustness study (PAPER F1-F3): every method on experiment 2's scenario with 0, 1, 3
+/// The robustness study (PAPER F1, PAPER F2, PAPER F3): every method on experiment 2's scenario with 0, 1, 3
 /// and 5 random workers killed at the threshold; methods 3 and 4 also with 1 and 3 couriers
 /// killed, and with their key station killed (method 3: the middle one of the chain; method 4:
 /// the only one), all at the threshold.

@@ -3,8 +3,8 @@
 //! `chapar run`; prints the run's result as one JSON object on stdout.
 //!
 //! Each tick: sense, publish frame k (every agent's sensors and inbox, every message once),
-//! collect every live agent's action for tick k (an agent whose process died is failed, PAPER
-//! F1), step the world, route the radio by true positions, record events.
+//! collect every live agent's action for tick k (an agent whose process died is failed,
+//! PAPER F1), step the world, route the radio by true positions, record events.
 
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -9,7 +9,7 @@
 //! - [`world`]: arena, bodies, kinematics, collisions, sensors, energy, faults; `World::step`.
 //! - [`radio`]: the medium — who hears whom, loss, occlusion, counters.
 //! - [`controller`]: the agents' controllers, `Agent::step(&Sensors, Inbox) -> Action`.
-//! - [`table`]: the private message (PAPER M1-M3): rows, merge, wire encoding.
+//! - [`table`]: the private message (PAPER M1, PAPER M2, PAPER M3): rows, merge, wire encoding.
 //! - [`metrics`]: the paper's measures and ours, from world events; the result JSON.
 //! - [`sim`]: the in-process runner (reference for determinism, baseline for benchmarks).
 //! - [`rng`]: the seeded per-entity random streams.

@@ -24,8 +24,8 @@
 //! - *absorbed* (Fig. 4 left, the paper's "successfulness of finding spots by robots after the
 //!   threshold by applying the decision making mechanism"): unsuccessful workers that announced
 //!   `Working` inside a spot at a tick ≥ T *before their first `Returning`* at or after T — a
-//!   placement made by the decision step (W5, the chosen spot; W6, one met on the way; W7, a
-//!   later decision after a failed one), not by a new search after W7's return to the nest.
+//!   placement made by the decision step (PAPER W5, the chosen spot; PAPER W6, one met on the way; PAPER W7, a
+//!   later decision after a failed one), not by a new search after the return to the nest of PAPER W7.
 //!   *absorption %* = 100 x absorbed / unsuccessful (null when nobody was unsuccessful).
 //! - *eventually working*: unsuccessful workers that announced `Working` inside a spot at any
 //!   tick ≥ T, by any path (a return, a recharge and a new search included); this was the
@@ -36,29 +36,30 @@
 //!   (such a start is not a place found: it never counts as absorbed). Within a tick, workers
 //!   that stop working are counted out before others are counted in.
 //! - *over capacity*: spot-ticks with more workers than capacity; spots so at the end; and
-//!   *displaced*, workers leaving a spot that held more than its capacity with them (W7's rule
+//!   *displaced*, workers leaving a spot that held more than its capacity with them (the rule of PAPER W7
 //!   resolving it).
 //! - *starved spots at end*: spots with fewer working robots than their capacity at the end;
 //!   *uncovered*: spots with none.
 //! - *idle robot-ticks*: per tick ≥ T, the live workers not working at the end of that tick.
 //! - *mean fill after the threshold*: per tick ≥ T, the places taken (a spot counted at most at
 //!   its capacity) over all places, averaged over those ticks, percent. Spots are served for a
-//!   while (the working part of the battery, W3) and then left, so coverage at the end alone
+//!   while (the working part of the battery, PAPER W3) and then left, so coverage at the end alone
 //!   says little.
 //! - *all spots found tick*: the tick by which every spot had been announced as found.
 //!
-//! Trips (ours, to check that robots get where they decide to go): a worker walking to a spot
-//! it chose (W5-W7), a worker going to a charger (W3, W7), a courier going to a station (C2,
-//! K2). Agents announce the trip they are on and its goal (as they announce their status); the
-//! world judges from the true positions. A trip *reached* its goal if the agent was truly there
-//! at some tick of it (inside the spot that holds the goal, within the charger's radius, where
-//! it and the station hear each other), whatever it did next (a full spot is given up at the
-//! spot: reached). Otherwise it ended *redirected* (the controller changed its plan on news: the
-//! spot filled, W7; a spot on the way, W6; the battery, W3), *timed out* (W7's deadline), *not
-//! reached* (ended with no reason), *failed* (the agent failed), or was unfinished at the end:
-//! *overdue* past the W7 deadline applied to the straight distance from where it began
-//! (`method.trip_deadline_*`), else *in progress*. *Reached %* = reached / (reached + timed
-//! out + not reached + overdue): the trips that ended for navigation's sake.
+//! Trips (ours, to check that robots get where they decide to go): a worker walking to a spot it
+//! chose (PAPER W5, PAPER W6, PAPER W7), a worker going to a charger (PAPER W3, PAPER W7), a
+//! courier going to a station (PAPER C2, PAPER K2). Agents announce the trip they are on and its
+//! goal (as they announce their status); the world judges from the true positions. A trip *reached*
+//! its goal if the agent was truly there at some tick of it (inside the spot that holds the goal,
+//! within the charger's radius, where it and the station hear each other), whatever it did next (a
+//! full spot is given up at the spot: reached). Otherwise it ended *redirected* (the controller
+//! changed its plan on news: the spot filled, PAPER W7; a spot on the way, PAPER W6; the battery,
+//! PAPER W3), *timed out* (the deadline of PAPER W7), *not reached* (ended with no reason),
+//! *failed* (the agent failed), or was unfinished at the end: *overdue* past the deadline of
+//! PAPER W7 applied to the straight distance from where it began (`method.trip_deadline_*`), else
+//! *in progress*. *Reached %* = reached / (reached + timed out + not reached + overdue): the trips
+//! that ended for navigation's sake.
 
 use serde::{Deserialize, Serialize};
 
@@ -219,11 +220,11 @@ pub struct TripStats {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Trips {
-    /// Workers to a spot chosen from their table (W5-W7).
+    /// Workers to a spot chosen from their table (PAPER W5, PAPER W6, PAPER W7).
     pub to_spot: TripStats,
-    /// Workers to a charger (W3, W7).
+    /// Workers to a charger (PAPER W3, PAPER W7).
     pub to_charger: TripStats,
-    /// Couriers to a station (C2, K2).
+    /// Couriers to a station (PAPER C2, PAPER K2).
     pub to_station: TripStats,
     /// All kinds together.
     pub all: TripStats,

@@ -43,13 +43,14 @@ impl Color {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
-    /// Method 1, static communication-based (PAPER W1-W8).
+    /// Method 1, static communication-based (PAPER W1, PAPER W2, PAPER W3, PAPER W4, PAPER W5,
+    /// PAPER W6, PAPER W7, PAPER W8).
     Static,
     /// Method 2, dynamic: colors re-drawn from the table (PAPER D1).
     Dynamic,
-    /// Method 3, decentralized Chapar: couriers and chained stations (PAPER C1-C3).
+    /// Method 3, decentralized Chapar: couriers and chained stations (PAPER C1, PAPER C2, PAPER C3).
     Decentralized,
-    /// Method 4, centralized Chapar: one arena-wide station (PAPER K1-K2).
+    /// Method 4, centralized Chapar: one arena-wide station (PAPER K1, PAPER K2).
     Centralized,
 }
 
@@ -434,12 +435,12 @@ pub struct MethodParams {
     pub redraw_period_ticks: u64,
     pub decision_attempts: u32,
     pub courier_visit_period_ticks: u64,
-    /// Spread the couriers' periodic visits over the period by id (C2).
+    /// Spread the couriers' periodic visits over the period by id (PAPER C2).
     pub courier_visit_stagger: bool,
     pub chapar_workers: ChaparWorkers,
-    /// Random walk between two decisions that found nothing (W7).
+    /// Random walk between two decisions that found nothing (PAPER W7).
     pub retry_wait_ticks: u64,
-    /// When a trip is given up (W7).
+    /// When a trip is given up (PAPER W7).
     pub trip_deadline: TripDeadline,
 }
 

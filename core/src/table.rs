@@ -1,4 +1,4 @@
-//! The private message (PAPER M1-M3): a table with one row per known spot, its updates, the
+//! The private message (PAPER M1, PAPER M2, PAPER M3): a table with one row per known spot, its updates, the
 //! merge of a received table, and its compact wire encoding.
 //!
 //! ## Recognising the same spot
@@ -31,7 +31,7 @@ pub const WIRE_VERSION: u8 = 2;
 /// What a deployed worker says of itself with its table: it works in the spot of row `row`
 /// of the table it sends, since tick `since`. *Reading* of PAPER W7 ("aware of this occurrence
 /// by the messages received from other deployed robots in that spot"): robots in one spot hear
-/// each other (E4: the radio reaches across a spot), so each knows who else works there and
+/// each other (PAPER E4: the radio reaches across a spot), so each knows who else works there and
 /// since when, and the count of a spot no longer rests on rows that concurrent joins overwrote.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Claim {
@@ -190,10 +190,10 @@ impl Table {
         }
     }
 
-    /// PAPER M2, W7 (reading): the robots working in spot `i` know that at least `deployed` of
+    /// PAPER M2, PAPER W7 (reading): the robots working in spot `i` know that at least `deployed` of
     /// them are there (they hear each other's claims): a smaller count is raised, with time
-    /// now, so that the truth spreads (M3). Never lowered: a robot that failed in a spot still
-    /// holds its place (F1).
+    /// now, so that the truth spreads (PAPER M3). Never lowered: a robot that failed in a spot still
+    /// holds its place (PAPER F1).
     pub fn count_at_least(&mut self, i: usize, deployed: u16, now: u64) {
         if let Some(r) = self.rows.get_mut(i)
             && deployed > r.deployed

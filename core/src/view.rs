@@ -69,7 +69,7 @@ pub struct AgentState {
     pub y: f64,
     pub heading: f64,
     pub status: Status,
-    /// The color a worker forages for (PAPER W1, D1); none for couriers and stations.
+    /// The color a worker forages for (PAPER W1, PAPER D1); none for couriers and stations.
     pub color: Option<Color>,
     /// Battery left in ticks; none when unlimited (couriers, stations).
     pub energy_ticks: Option<f64>,

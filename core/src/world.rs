@@ -36,7 +36,7 @@ pub enum Status {
     Travelling = 1,
     /// Deployed in a spot, cleaning and sampling (PAPER W3).
     Working = 2,
-    /// Going back to the nest or a charger (PAPER W3, W7).
+    /// Going back to the nest or a charger (PAPER W3, PAPER W7).
     Returning = 3,
     /// At a charger, recharging.
     Charging = 4,
@@ -64,7 +64,8 @@ impl Status {
     }
 }
 
-/// What a trip goes to: a chosen spot (PAPER W5-W7), a charger (W3, W7), a station (C2, K2).
+/// What a trip goes to: a chosen spot (PAPER W5, PAPER W6, PAPER W7), a charger (PAPER W3,
+/// PAPER W7), a station (PAPER C2, PAPER K2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[repr(u8)]
@@ -99,10 +100,10 @@ pub struct Trip {
 #[serde(rename_all = "snake_case")]
 #[repr(u8)]
 pub enum Abandon {
-    /// It learned something that changed its plan: the spot filled (W7), a better one on the
-    /// way (W6), the battery (W3).
+    /// It learned something that changed its plan: the spot filled (PAPER W7), a better one on the
+    /// way (PAPER W6), the battery (PAPER W3).
     Redirected = 1,
-    /// The trip took too long (W7's deadline).
+    /// The trip took too long (the deadline of PAPER W7).
     Deadline = 2,
 }
 
@@ -158,7 +159,7 @@ pub struct Action {
     pub found_spot: bool,
     /// Received payloads this agent could not decode (counted as `radio.dropped_invalid`).
     pub invalid_rx: u16,
-    /// The color a worker forages for (PAPER W1, D1), announced for recordings and viewers
+    /// The color a worker forages for (PAPER W1, PAPER D1), announced for recordings and viewers
     /// only: no metric reads it.
     pub color: Option<Color>,
     /// The trip the agent is on this tick, if any.
@@ -298,7 +299,7 @@ pub enum Event {
     Found { tick: u64, agent: u32, spot: u16 },
     /// An agent failed (PAPER F1): planned (a scheduled fault) or detected.
     Failed { tick: u64, agent: u32, planned: bool },
-    /// An agent began a trip; it would be overdue from `deadline` on (the W7 rule applied to
+    /// An agent began a trip; it would be overdue from `deadline` on (the rule of PAPER W7 applied to
     /// the straight distance from where it was).
     TripStarted { tick: u64, agent: u32, to: TripKind, deadline: u64 },
     /// An agent's trip ended after `ticks` ticks.

@@ -35,7 +35,7 @@ fn paper_sweep_writes_everything_resumes_and_refuses_other_parameters() {
     assert!(header.starts_with("experiment,env,method,run,seed,"), "{header}");
     assert!(header.contains("after_threshold.absorption_pct") && header.contains("radio.deliveries"), "{header}");
     let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary");
-    // Every claim of X1 and X2 is judged (the verdicts themselves are tested on made-up numbers
+    // Every claim of PAPER X1 and PAPER X2 is judged (the verdicts themselves are tested on made-up numbers
     // in launch/claims.rs); one run per configuration has no interval, so none is shown.
     let v = verdicts(&summary);
     assert_eq!(v.len(), 12, "{summary}");

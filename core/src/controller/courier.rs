@@ -1,8 +1,8 @@
-//! The Chapar (courier) controller (PAPER C2, K2): a fast robot that carries tables between
-//! workers and stations. It roams quickly, floods its table like a worker (M4), and when its
+//! The Chapar (courier) controller (PAPER C2, PAPER K2): a fast robot that carries tables between
+//! workers and stations. It roams quickly, floods its table like a worker (PAPER M4), and when its
 //! table gains a row it goes straight to the nearest station, hands over its table and merges
 //! the station's. In method 3 it also visits the nearest station every
-//! `courier_visit_period_ticks` (C2); in method 4 it goes only on new rows (K2).
+//! `courier_visit_period_ticks` (PAPER C2); in method 4 it goes only on new rows (PAPER K2).
 
 use serde::{Deserialize, Serialize};
 
@@ -106,8 +106,8 @@ impl Courier {
         let mut flood = super::flood_due(s.tick, self.p.id, self.p.flood_period_ticks);
         match self.mode {
             Mode::Roaming => {
-                // PAPER C2 / K2: a new row sends us to the nearest station; method 3 also goes
-                // periodically (C2).
+                // PAPER C2 / PAPER K2: a new row sends us to the nearest station; method 3 also goes
+                // periodically (PAPER C2).
                 if let Some(station) = nearest
                     && (new_rows || visit_due)
                 {

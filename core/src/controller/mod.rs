@@ -4,10 +4,11 @@
 //! # Layout
 //! - [`walk`]: the random walk with avoidance (PAPER W2).
 //! - [`nav`]: exact turns and goal-seeking with avoidance.
-//! - [`survey`]: how a blind robot measures a new spot (PAPER M2, E3).
-//! - [`worker`]: methods 1 and 2, and the workers of 3 and 4 (PAPER W1-W8, D1, C3).
-//! - [`courier`]: the Chapar (PAPER C2, K2).
-//! - [`station`]: the Chapar station (PAPER C1, K1).
+//! - [`survey`]: how a blind robot measures a new spot (PAPER M2, PAPER E3).
+//! - [`worker`]: methods 1 and 2, and the workers of 3 and 4 (PAPER W1, PAPER W2, PAPER W3,
+//!   PAPER W4, PAPER W5, PAPER W6, PAPER W7, PAPER W8, PAPER D1, PAPER C3).
+//! - [`courier`]: the Chapar (PAPER C2, PAPER K2).
+//! - [`station`]: the Chapar station (PAPER C1, PAPER K1).
 
 pub mod courier;
 pub mod nav;

@@ -328,7 +328,7 @@ count = {n}
             ([1.5, 1.5], 0.0, [2.45, 0.6]),
         ];
         for (start, heading, goal) in cases {
-            // Straight-line ticks x 3 plus a minute: the W7 deadline of the scenarios.
+            // Straight-line ticks x 3 plus a minute: the deadline of PAPER W7 in the scenarios.
             let budget = (3.0 * distance(start, goal) / (0.1 * 0.256) + 60.0 / 0.256) as u64;
             let took = ticks_to(start, heading, goal, budget);
             assert!(took.is_some(), "from {start:?} to {goal:?}: not there in {budget} ticks");

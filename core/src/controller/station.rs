@@ -1,7 +1,7 @@
-//! The Chapar station controller (PAPER C1, K1): a fixed radio turret. It merges every table it
+//! The Chapar station controller (PAPER C1, PAPER K1): a fixed radio turret. It merges every table it
 //! hears; when its own table changed it sends it at once to everyone in its range — other
-//! stations included, which is how chained stations replicate (C1), and in method 4 the whole
-//! arena (K1). Like every robot it also floods its table periodically (M4), so that a robot
+//! stations included, which is how chained stations replicate (PAPER C1), and in method 4 the whole
+//! arena (PAPER K1). Like every robot it also floods its table periodically (PAPER M4), so that a robot
 //! arriving in range learns what the station knows without waiting for the next change.
 
 use serde::{Deserialize, Serialize};

@@ -1,4 +1,4 @@
-//! How a blind robot measures a spot it has just found (PAPER M2, E3).
+//! How a blind robot measures a spot it has just found (PAPER M2, PAPER E3).
 //!
 //! Spots are axis-aligned rectangles (squares in the paper) and the robot has GPS, a compass and
 //! a ground color sensor under its centre. It crosses the spot four times — east, west, north,

@@ -104,7 +104,7 @@ fn m2_finding_a_spot_is_announced_where_it_is() {
     let found = r.spots[0].first_found_tick.expect("the spot was announced as found");
     assert!(found < 200);
     assert_eq!(r.before_threshold.green_spots_found, 1);
-    // W4: a green forager joins the green spot it found.
+    // PAPER W4: a green forager joins the green spot it found.
     assert_eq!(r.spots[0].deployed_at_end, 1);
     assert_eq!(r.before_threshold.successful, 1);
     assert_eq!(r.before_threshold.deployed_in_green, 1);
@@ -310,7 +310,7 @@ fn d1_dynamic_workers_redraw_every_period_static_ones_never() {
 #[test]
 fn d1_the_redraw_is_not_skipped_while_surveying() {
     // The 100th foraging iteration falls while the worker measures a spot it has just found:
-    // measuring is foraging (E6), and the re-draw happens then.
+    // measuring is foraging (PAPER E6), and the re-draw happens then.
     let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 1\nforaging_threshold_ticks = 1000"));
     let all_black = table_of(&[black(0.5, 0.5, 0, 0), black(2.5, 0.5, 0, 0)]);
     for (method, expect) in [(Method::Dynamic, Color::Black), (Method::Static, Color::Green)] {
@@ -319,7 +319,7 @@ fn d1_the_redraw_is_not_skipped_while_surveying() {
         for t in 0..95 {
             w.step(&sensors(t, [2.0, 2.5]), Inbox::EMPTY);
         }
-        // A new black spot under the robot from tick 95 on: it surveys (M2).
+        // A new black spot under the robot from tick 95 on: it surveys (PAPER M2).
         for t in 95..100 {
             w.step(&Sensors { ground: Some(Color::Black), ..sensors(t, [2.0, 2.5]) }, Inbox::EMPTY);
             assert_eq!(w.status(), Status::Surveying, "{method} at tick {t}");

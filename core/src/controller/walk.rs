@@ -32,7 +32,7 @@ enum Leg {
     },
 }
 
-/// The W2 walker: one per robot, with the robot's own random stream.
+/// The walker of PAPER W2: one per robot, with the robot's own random stream.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RandomWalk {
     leg: Leg,

@@ -1,18 +1,18 @@
-//! The worker controller, methods 1 and 2 (PAPER W1-W8, D1), also the workers of methods 3
-//! and 4 (PAPER C3).
+//! The worker controller, methods 1 and 2 (PAPER W1, PAPER W2, PAPER W3, PAPER W4, PAPER W5,
+//! PAPER W6, PAPER W7, PAPER W8, PAPER D1), also the workers of methods 3 and 4 (PAPER C3).
 //!
 //! States, each a plain value with its deadlines (`../STYLE.md` 3):
-//! - `Foraging`: random walk (W2), watching the ground sensor; a new spot is surveyed (M2);
-//!   a matching spot that still needs robots is joined (W4). Dynamic workers re-draw their
-//!   color every `redraw_period_ticks` (D1). When the foraging energy is spent (E6), decide (W5).
+//! - `Foraging`: random walk (PAPER W2), watching the ground sensor; a new spot is surveyed (PAPER M2);
+//!   a matching spot that still needs robots is joined (PAPER W4). Dynamic workers re-draw their
+//!   color every `redraw_period_ticks` (PAPER D1). When the foraging energy is spent (PAPER E6), decide (PAPER W5).
 //! - `Travelling`: walking to the chosen spot; another new spot of the worker's color that will
-//!   not be saturated by its arrival is taken instead (W6); a target that filled before arrival
-//!   is given up and the worker decides again (W7).
+//!   not be saturated by its arrival is taken instead (PAPER W6); a target that filled before arrival
+//!   is given up and the worker decides again (PAPER W7).
 //! - `Waiting`: a decision found nothing; walk at random a little, listening, then decide again.
-//! - `Working`: deployed in a spot until the working energy is spent, then leave (M2) and return.
-//! - `Returning` / `Charging`: to the nearest charger (W3, W7), then forage again.
+//! - `Working`: deployed in a spot until the working energy is spent, then leave (PAPER M2) and return.
+//! - `Returning` / `Charging`: to the nearest charger (PAPER W3, PAPER W7), then forage again.
 //!
-//! Every `flood_period_ticks` the worker floods its table (M4), whatever its state.
+//! Every `flood_period_ticks` the worker floods its table (PAPER M4), whatever its state.
 
 use serde::{Deserialize, Serialize};
 
@@ -54,10 +54,10 @@ pub struct WorkerParams {
     pub hop_category_width: u32,
     pub redraw_period_ticks: u64,
     pub decision_attempts: u32,
-    /// Random walk between two decisions that found nothing (W7).
+    /// Random walk between two decisions that found nothing (PAPER W7).
     pub retry_wait_ticks: u64,
     pub survey_max_ticks: u64,
-    /// The trip-deadline rule (W7) and the speed it is applied to.
+    /// The trip-deadline rule (PAPER W7) and the speed it is applied to.
     pub trip_deadline: crate::scenario::TripDeadline,
     pub speed_mps: f64,
     pub chargers: Vec<([f64; 2], f64)>,
@@ -129,20 +129,20 @@ enum Mode {
 pub struct Worker {
     p: WorkerParams,
     rng: Rng,
-    /// The foraging color (W1), re-drawn by dynamic workers (D1).
+    /// The foraging color (PAPER W1), re-drawn by dynamic workers (PAPER D1).
     pub color: Color,
     pub table: Table,
     pub(super) heard: super::LastHeard,
     mode: Mode,
     walk: RandomWalk,
     nav: Navigator,
-    /// Foraging ticks spent since the last recharge (E6).
+    /// Foraging ticks spent since the last recharge (PAPER E6).
     foraging_ticks: u64,
-    /// Failed decisions since the last recharge (W7).
+    /// Failed decisions since the last recharge (PAPER W7).
     attempts: u32,
-    /// Rows given up on since the last recharge (W7).
+    /// Rows given up on since the last recharge (PAPER W7).
     given_up: Vec<usize>,
-    /// Scratch: the table's rows in W5 order at the last decision.
+    /// Scratch: the table's rows in the order of PAPER W5 at the last decision.
     #[serde(skip)]
     order: Vec<usize>,
     /// Set in a tick the worker ends its trip without getting there (for the trips measure).
@@ -153,14 +153,14 @@ pub struct Worker {
     prev_ground: Option<Color>,
 }
 
-/// W5: the order of preference of `row` for a worker of `color` at `pos`: its own color first,
+/// PAPER W5: the order of preference of `row` for a worker of `color` at `pos`: its own color first,
 /// then lower hop category, then nearer.
 pub fn preference(row: &Row, color: Color, pos: [f64; 2], hop_category_width: u32) -> (bool, u16, f64) {
     let category = row.hops / (hop_category_width.clamp(1, u32::from(u16::MAX)) as u16);
     (row.color != color, category, row.distance_to(pos))
 }
 
-/// W5: the rows of `table` a worker would try, best first (ties keep table order).
+/// PAPER W5: the rows of `table` a worker would try, best first (ties keep table order).
 pub fn ranked(table: &Table, color: Color, pos: [f64; 2], hop_category_width: u32) -> Vec<usize> {
     let mut idx = Vec::new();
     ranked_into(table, color, pos, hop_category_width, &mut idx);
@@ -179,7 +179,7 @@ pub fn ranked_into(table: &Table, color: Color, pos: [f64; 2], hop_category_widt
     });
 }
 
-/// D1: a color drawn with the probability of each color among the table's rows; an empty
+/// PAPER D1: a color drawn with the probability of each color among the table's rows; an empty
 /// table keeps `current`.
 pub fn redraw(table: &Table, current: Color, rng: &mut Rng) -> Color {
     let n = table.len();
@@ -276,7 +276,7 @@ impl Worker {
     fn act(&mut self, s: &Sensors, entered: Option<Color>, found: &mut bool) -> [f64; 2] {
         let pos = s.gps_m;
         // PAPER W3: when only the return part of the battery is left, go and recharge, whatever
-        // the worker is doing (a worker leaves its spot, M2).
+        // the worker is doing (a worker leaves its spot, PAPER M2).
         if !matches!(self.mode, Mode::Returning { .. } | Mode::Charging) && s.energy_ticks <= self.p.return_ticks as f64
         {
             if let Mode::Working { row, .. } = self.mode {
@@ -313,7 +313,7 @@ impl Worker {
                         let new = self.table.find(survey.color, est.center).is_none();
                         let row = self.table.discover(Row::discovered(survey.color, est.center, est.capacity, s.tick));
                         *found = new && row.is_some();
-                        // PAPER W4 / W6: join a spot of our color that still needs robots.
+                        // PAPER W4 / PAPER W6: join a spot of our color that still needs robots.
                         match row {
                             Some(i) if survey.color == self.color && self.table.rows()[i].needed > 0 => self.join(i, s),
                             _ => self.resume(s, travelling_to),
@@ -361,7 +361,7 @@ impl Worker {
             }
             Mode::Working { row, since } => {
                 if s.tick.saturating_sub(since) >= self.p.work_ticks {
-                    // PAPER W3, M2 (reading): the working part is spent: leave and recharge.
+                    // PAPER W3, PAPER M2 (reading): the working part is spent: leave and recharge.
                     self.table.leave(row, s.tick);
                     self.go_home(pos);
                     return [0.0; 2];
@@ -391,7 +391,7 @@ impl Worker {
                 }
             }
             Mode::Returning { charger, radius } => {
-                // Inside the charger's area, a centimetre from its edge (W3).
+                // Inside the charger's area, a centimetre from its edge (PAPER W3).
                 if distance(pos, charger) <= (radius - 0.01).max(0.5 * radius) {
                     self.mode = Mode::Charging;
                     return [0.0; 2];
@@ -423,7 +423,7 @@ impl Worker {
     /// Just entered a spot of color `c` (while foraging, or travelling to `target`).
     fn on_spot(&mut self, s: &Sensors, c: Color, target: Option<usize>) -> Option<[f64; 2]> {
         match self.table.find_covering(c, s.gps_m) {
-            // Known: PAPER W4 / W6, join when it is ours and needs robots.
+            // Known: PAPER W4 / PAPER W6, join when it is ours and needs robots.
             Some(i) => {
                 let r = self.table.rows()[i];
                 (c == self.color && r.needed > 0 && Some(i) != target).then(|| self.join(i, s))
@@ -538,7 +538,7 @@ impl Worker {
         self.p.trip_deadline.at(s.tick, d, self.p.speed_mps, self.p.drive.period_s)
     }
 
-    /// PAPER W3, W7: to the nearest charger (the nest or another), chosen once, from here.
+    /// PAPER W3, PAPER W7: to the nearest charger (the nest or another), chosen once, from here.
     fn go_home(&mut self, pos: [f64; 2]) {
         let (charger, radius) = self
             .p

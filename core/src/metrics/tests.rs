@@ -83,10 +83,10 @@ fn x2_placed_by_the_decision_is_absorbed() {
     feed(
         &mut r,
         &[
-            // Worker 1: decides at the threshold, walks there, works (W5).
+            // Worker 1: decides at the threshold, walks there, works (PAPER W5).
             status(T - 1, 0, Status::Travelling, None),
             work(T + 20, 0, 0),
-            // Worker 2: its first choice filled (W7), waits, decides again, works.
+            // Worker 2: its first choice filled (PAPER W7), waits, decides again, works.
             status(T - 1, 1, Status::Travelling, None),
             status(T + 5, 1, Status::Foraging, None),
             status(T + 9, 1, Status::Travelling, None),
@@ -109,7 +109,7 @@ fn x2_working_after_a_return_is_not_absorbed_but_eventually_working() {
         &mut r,
         &[
             status(T - 1, 0, Status::Travelling, None),
-            // W7: attempts spent, back to the nest, recharge, a new search finds a spot.
+            // PAPER W7: attempts spent, back to the nest, recharge, a new search finds a spot.
             status(T + 40, 0, Status::Returning, None),
             status(T + 90, 0, Status::Charging, None),
             status(T + 140, 0, Status::Foraging, None),
@@ -138,7 +138,7 @@ fn x2_surveying_at_the_threshold_then_working_found_it_by_its_own_search() {
     feed(
         &mut r,
         &[
-            // Worker 1 entered a new spot before T and finishes measuring it after T (M2).
+            // Worker 1 entered a new spot before T and finishes measuring it after T (PAPER M2).
             status(T - 3, 0, Status::Surveying, Some(0)),
             work(T + 2, 0, 0),
             // Worker 2's survey was of the other color: it forages on, then decides.
@@ -146,7 +146,7 @@ fn x2_surveying_at_the_threshold_then_working_found_it_by_its_own_search() {
             status(T + 1, 1, Status::Foraging, None),
             status(T + 2, 1, Status::Travelling, None),
             work(T + 9, 1, 0),
-            // Worker 3 starts a survey after T while deciding (W6 on the way): absorbed.
+            // Worker 3 starts a survey after T while deciding (PAPER W6 on the way): absorbed.
             status(T - 1, 2, Status::Travelling, None),
             status(T + 3, 2, Status::Surveying, Some(1)),
             work(T + 8, 2, 1),
@@ -332,7 +332,7 @@ fn w7_over_capacity_is_counted_and_its_resolution_too() {
     let events = [work(1, 0, 0), work(1, 1, 0), work(1, 2, 0), work(1, 3, 0)];
     r.observe_tick(&events, 1);
     r.observe_tick(&[], 2);
-    // Worker 4 leaves the spot (W7's rule): over capacity resolved.
+    // Worker 4 leaves the spot (the rule of PAPER W7): over capacity resolved.
     r.observe_tick(&[status(3, 3, Status::Foraging, None)], 3);
     r.observe_tick(&[], 4);
     let spots = r.spot_results();
