@@ -209,6 +209,12 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
     out
 }
 
+/// The paper's order of the methods' absorption (PAPER X2): 4 above 3, 3 above 1 and 2, 1 and
+/// 2 about the same.
+pub fn paper_order(a1: &PerRun, a2: &PerRun, a3: &PerRun, a4: &PerRun) -> Verdict {
+    Verdict::all(&[more(diff(a4, a3)), more(diff(a3, a1)), more(diff(a3, a2)), same(diff(a2, a1), POINTS_TOL)])
+}
+
 /// PAPER F1, PAPER F2, PAPER F3, judged from the robustness numbers by (case, method): absorption after the
 /// threshold among the unsuccessful workers that survive (the failed ones cannot be absorbed,
 /// and counting them would only measure that they failed); the plain absorption is shown

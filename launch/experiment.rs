@@ -29,7 +29,8 @@ use crate::sweep::{self, Sweep};
 
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
-    /// `paper` (the paper's two experiments), `robustness` (failures, PAPER F1, PAPER F2, PAPER F3), `scale`
+    /// `paper` (the paper's two experiments), `robustness` (failures, PAPER F1, PAPER F2, PAPER F3),
+    /// `sensitivity` (each value of ours varied on its own, PAPER X3), `scale`
     /// (swarm size, PAPER F4), or a sweep file (SWEEP.toml).
     pub what: String,
     /// Runs per configuration (paper: 10).
@@ -105,6 +106,7 @@ pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
         "paper" => crate::report::Kind::Paper,
         "robustness" => crate::report::Kind::Robustness,
         "scale" => crate::report::Kind::Scale,
+        "sensitivity" => crate::report::Kind::Sensitivity,
         _ => crate::report::Kind::Sweep,
     };
     let out = args.out.clone().unwrap_or_else(|| {
@@ -120,6 +122,8 @@ pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
         sweep::paper(&out, args.runs.unwrap_or(10).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Robustness {
         sweep::robustness(&out, args.runs.unwrap_or(10).max(1), args.seed.unwrap_or(1), args.ticks)?
+    } else if kind == crate::report::Kind::Sensitivity {
+        sweep::sensitivity(&out, args.runs.unwrap_or(10).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Scale {
         let sizes = args.sizes.clone().unwrap_or_else(|| sweep::SCALE_SIZES.to_vec());
         sweep::scale(&out, &sizes, args.runs.unwrap_or(5).max(1), args.seed.unwrap_or(1), args.ticks)?

@@ -131,6 +131,23 @@ fn draw_lines<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
+    lines_into(area, title, y_label, x, series, y)?;
+    area.present().map_err(|e| anyhow!("{e:?}"))?;
+    Ok(())
+}
+
+/// One line chart into `area` (not presented: a panel of a larger figure, or the whole).
+fn lines_into<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    y_label: &str,
+    x: &[String],
+    series: &[Series],
+    y: YAxis,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
     let top = y.top(series.iter().flat_map(|s| s.points.iter().map(|p| p.hi())));
     let note = bars_note(series.iter().flat_map(|s| s.points.iter()));
     let mut chart = categorical_chart(area, title, y_label, x, top, &note)?;
@@ -157,8 +174,45 @@ where
             }))
             .map_err(|e| anyhow!("{e:?}"))?;
     }
-    legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
-    area.present().map_err(|e| anyhow!("{e:?}"))?;
+    legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
+    Ok(())
+}
+
+/// One panel of a figure of several: a line chart.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    pub title: String,
+    pub x: Vec<String>,
+    pub series: Vec<Series>,
+}
+
+/// Several line charts side by side (`cols` a row), one figure: `stem.png` and `stem.svg`.
+pub fn panels(stem: &Path, y_label: &str, panels: &[Panel], cols: usize, y: YAxis) -> anyhow::Result<()> {
+    font()?;
+    let cols = cols.max(1);
+    let rows = panels.len().div_ceil(cols).max(1);
+    let size = (SIZE.0 / 2 * cols as u32, SIZE.1 * 3 / 4 * rows as u32);
+    fn draw<DB: DrawingBackend>(
+        area: DrawingArea<DB, Shift>,
+        y_label: &str,
+        panels: &[Panel],
+        grid: (usize, usize),
+        y: YAxis,
+    ) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        area.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
+        for (cell, p) in area.split_evenly(grid).iter().zip(panels) {
+            lines_into(cell, &p.title, y_label, &p.x, &p.series, y)?;
+        }
+        area.present().map_err(|e| anyhow!("{e:?}"))?;
+        Ok(())
+    }
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    draw(BitMapBackend::new(&png, size).into_drawing_area(), y_label, panels, (rows, cols), y)?;
+    draw(SVGBackend::new(&svg, size).into_drawing_area(), y_label, panels, (rows, cols), y)?;
     Ok(())
 }
 

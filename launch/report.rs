@@ -224,15 +224,78 @@ pub enum Kind {
     Paper,
     Robustness,
     Scale,
+    Sensitivity,
     Sweep,
 }
 
-/// Measures of the robustness study, by (case, method).
-fn robustness_measures(sweep: &Sweep, runs: &[Value]) -> BTreeMap<(String, Method), Measures> {
+/// Measures by (environment, method), for the studies whose configurations are labelled so.
+fn by_env(sweep: &Sweep, runs: &[Value]) -> BTreeMap<(String, Method), Measures> {
     by_config(sweep, runs)
         .into_iter()
         .map(|(ci, rows)| ((sweep.configs[ci].env.clone(), sweep.configs[ci].method), Measures::of(&rows)))
         .collect()
+}
+
+/// The sensitivity study's section: per value of ours, absorption per method at each level and
+/// whether the paper's order (4 > 3 > 1 ≈ 2) holds there.
+fn sensitivity_section(s: &mut String, m: &BTreeMap<(String, Method), Measures>) {
+    let _ = writeln!(
+        s,
+        "Each value of ours (PAPER X3) is varied on its own, the others at the paper scenarios' defaults (marked *); experiment 2's scenario, every method. Absorption is the paper's measure (X2). *The paper's order* is 4 > 3 > 1 ≈ 2, judged by the rules below: method 4 above 3, 3 above 1 and 2, 1 and 2 within ±{} points.\n",
+        crate::judge::POINTS_TOL
+    );
+    let _ = writeln!(s, "{}\n", crate::claims::rules());
+    for k in &crate::sweep::KNOBS {
+        let _ = writeln!(s, "### {} — {}\n", k.name, k.what);
+        md_table(
+            s,
+            &["level", "static", "dynamic", "decentralized", "centralized", "the paper's order"],
+            k.levels.iter().map(|&level| {
+                let env = crate::sweep::knob_env(k, level);
+                let a = |meth| m.get(&(env.clone(), meth)).map(|x| x.absorption.clone()).unwrap_or_default();
+                let (a1, a2, a3, a4) =
+                    (a(Method::Static), a(Method::Dynamic), a(Method::Decentralized), a(Method::Centralized));
+                let mark = if level == k.default { " *" } else { "" };
+                vec![
+                    format!("{level}{mark}"),
+                    a1.est().show(),
+                    a2.est().show(),
+                    a3.est().show(),
+                    a4.est().show(),
+                    crate::claims::paper_order(&a1, &a2, &a3, &a4).text().to_string(),
+                ]
+            }),
+        );
+        let _ = writeln!(s);
+    }
+}
+
+fn sensitivity_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
+    let m = by_env(sweep, runs);
+    let panels: Vec<plots::Panel> = crate::sweep::KNOBS
+        .iter()
+        .map(|k| plots::Panel {
+            title: k.name.to_string(),
+            x: k.levels.iter().map(|l| if *l == k.default { format!("{l}*") } else { l.to_string() }).collect(),
+            series: Method::ALL
+                .iter()
+                .enumerate()
+                .map(|(i, &meth)| Series {
+                    name: format!("{} {meth}", i + 1),
+                    color: plots::PALETTE[i],
+                    points: k
+                        .levels
+                        .iter()
+                        .map(|&l| {
+                            m.get(&(crate::sweep::knob_env(k, l), meth))
+                                .map_or_else(|| Estimate::of(&[]), |x| x.absorption.est())
+                        })
+                        .collect(),
+                })
+                .collect(),
+        })
+        .collect();
+    plots::panels(&out.join("sensitivity"), "absorption %", &panels, 4, plots::YAxis::Percent)
 }
 
 fn claim_lines(s: &mut String, claims: Vec<Claim>) {
@@ -373,7 +436,7 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
                 }),
             );
             let _ = writeln!(s, "\n## The paper's robustness arguments (PAPER F1-F3), measured\n");
-            claim_lines(&mut s, crate::claims::robustness_claims(&robustness_measures(sweep, runs)));
+            claim_lines(&mut s, crate::claims::robustness_claims(&by_env(sweep, runs)));
         }
         Kind::Scale => {
             md_table(
@@ -420,6 +483,7 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
             let _ = writeln!(s, "\n## The paper's scalability claim (PAPER F4), measured\n");
             claim_lines(&mut s, scale_claims(sweep, runs));
         }
+        Kind::Sensitivity => sensitivity_section(&mut s, &by_env(sweep, runs)),
         Kind::Sweep => md_table(
             &mut s,
             &[
@@ -530,7 +594,7 @@ fn sweep_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
 }
 
 fn robustness_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
-    let m = robustness_measures(sweep, runs);
+    let m = by_env(sweep, runs);
     let x: Vec<String> = crate::sweep::ROBUSTNESS_WORKER_FAILURES.iter().map(|k| k.to_string()).collect();
     let series = |f: fn(&Measures) -> &PerRun| -> Vec<Series> {
         Method::ALL
@@ -681,6 +745,7 @@ pub fn write_all(sweep: &Sweep, out: &Path, runs: &[Value], kind: Kind) -> anyho
         Kind::Paper => paper_figures(sweep, out, runs),
         Kind::Robustness => robustness_figures(sweep, out, runs),
         Kind::Scale => scale_figures(sweep, out, runs),
+        Kind::Sensitivity => sensitivity_figures(sweep, out, runs),
         Kind::Sweep => sweep_figures(sweep, out, runs),
     }
 }

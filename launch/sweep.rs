@@ -160,6 +160,144 @@ pub fn scale(out: &Path, sizes: &[u32], runs: u32, seed: u64, ticks: Option<u64>
     Ok(Sweep { name: "scale".into(), runs, seed, ticks, configs })
 }
 
+/// One value of ours (PAPER X3) the sensitivity study varies, with its levels; the default of
+/// the paper scenarios is among them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Knob {
+    /// The label in tables and file names.
+    pub name: &'static str,
+    /// What it is, for the summary.
+    pub what: &'static str,
+    /// The dotted scenario path it sets (`stations[].receive_range_m`: every station's receive
+    /// range, as a multiple of its own range).
+    pub path: &'static str,
+    pub levels: &'static [f64],
+    pub default: f64,
+    /// Written as a TOML integer.
+    pub integer: bool,
+}
+
+/// The values of ours that the paper's conclusions might depend on, each varied one at a time
+/// around the paper scenarios' defaults (`chapar experiment sensitivity`).
+pub const KNOBS: [Knob; 8] = [
+    Knob {
+        name: "run_ticks",
+        what: "run length (ticks; the threshold is at 250)",
+        path: "framework.run_ticks",
+        levels: &[500.0, 750.0, 1000.0, 1500.0],
+        default: 1000.0,
+        integer: true,
+    },
+    Knob {
+        name: "worker_range_m",
+        what: "worker radio range (m; E4 asks for more than 0.424)",
+        path: "radio.worker_range_m",
+        levels: &[0.45, 0.5, 0.75, 1.0],
+        default: 0.5,
+        integer: false,
+    },
+    Knob {
+        name: "flood_period_ticks",
+        what: "flood period (ticks between two floods of a robot's table, M4)",
+        path: "radio.flood_period_ticks",
+        levels: &[1.0, 4.0, 16.0, 64.0],
+        default: 4.0,
+        integer: true,
+    },
+    Knob {
+        name: "courier_speed_mps",
+        what: "courier speed (m/s; workers go 0.1)",
+        path: "couriers.speed_mps",
+        levels: &[0.15, 0.3, 0.6],
+        default: 0.3,
+        integer: false,
+    },
+    Knob {
+        name: "work_ticks",
+        what: "working energy (ticks of work in a spot, W3)",
+        path: "workers.work_ticks",
+        levels: &[100.0, 250.0, 500.0, 100000.0],
+        default: 500.0,
+        integer: true,
+    },
+    Knob {
+        name: "receive_range",
+        what: "station receive range (x the station's own range; 0: hears only senders that reach it, K1)",
+        path: "stations[].receive_range_m",
+        levels: &[0.0, 0.5, 1.0],
+        default: 1.0,
+        integer: false,
+    },
+    Knob {
+        name: "hop_category_width",
+        what: "hop-category width (hops, W5)",
+        path: "method.hop_category_width",
+        levels: &[1.0, 5.0, 10.0, 100.0],
+        default: 5.0,
+        integer: true,
+    },
+    Knob {
+        name: "decision_attempts",
+        what: "decision attempts before a return (W7)",
+        path: "method.decision_attempts",
+        levels: &[1.0, 3.0, 5.0, 10.0],
+        default: 3.0,
+        integer: true,
+    },
+];
+
+/// The environment label of a knob at a level: `worker_range_m=0.75`; the defaults share
+/// one configuration, `default`.
+pub fn knob_env(k: &Knob, level: f64) -> String {
+    if level == k.default { "default".into() } else { format!("{}={level}", k.name) }
+}
+
+/// `text` (a scenario) with `knob` at `level`.
+pub fn with_knob(text: &str, knob: &Knob, level: f64) -> Result<String, String> {
+    let mut table: toml::Table = text.parse().map_err(|e| format!("not TOML: {e}"))?;
+    if let Some(field) = knob.path.strip_prefix("stations[].") {
+        let stations = table.get_mut("stations").and_then(toml::Value::as_array_mut).ok_or("no [[stations]]")?;
+        for s in stations {
+            let s = s.as_table_mut().ok_or("a station is not a table")?;
+            let range = s.get("range_m").and_then(toml::Value::as_float).ok_or("a station without range_m")?;
+            s.insert(field.to_string(), toml::Value::Float(level * range));
+        }
+    } else {
+        let value = if knob.integer { toml::Value::Integer(level as i64) } else { toml::Value::Float(level) };
+        set_dotted(&mut table, knob.path, value)?;
+    }
+    toml::to_string(&table).map_err(|e| e.to_string())
+}
+
+/// The sensitivity study: experiment 2's scenario with each of [`KNOBS`] at each of its levels
+/// (the others at their defaults), every method.
+pub fn sensitivity(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Result<Sweep, Failure> {
+    let (name, base) = PAPER_SCENARIOS[4];
+    let mut configs = Vec::new();
+    let mut add = |env: String, text: &str| -> Result<(), Failure> {
+        let (scenario, scenario_hash) = place_scenario(out, &format!("{name}_{}", env.replace('=', "_")), text)?;
+        for method in Method::ALL {
+            configs.push(Config {
+                experiment: "sensitivity".into(),
+                env: env.clone(),
+                method,
+                scenario: scenario.clone(),
+                scenario_hash: scenario_hash.clone(),
+                kills: Vec::new(),
+            });
+        }
+        Ok(())
+    };
+    add("default".into(), base)?;
+    for k in &KNOBS {
+        for &level in k.levels.iter().filter(|&&l| l != k.default) {
+            let text = with_knob(base, k, level).map_err(|e| Failure::Runtime(anyhow!("{}: {e}", k.name)))?;
+            add(knob_env(k, level), &text)?;
+        }
+    }
+    Ok(Sweep { name: "sensitivity".into(), runs, seed, ticks, configs })
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawSweep {

@@ -134,3 +134,43 @@ fn the_scale_experiment_runs_every_size_and_method() {
     let big = std::fs::read_to_string(out.join("scenarios/scale-8.toml")).expect("scaled scenario");
     assert!(big.contains("count = 8"), "{big}");
 }
+
+#[test]
+fn the_sensitivity_study_varies_each_value_and_judges_the_papers_order_at_each_level() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("sens");
+    let o = output(
+        chapar()
+            .args(["experiment", "sensitivity", "--runs", "2", "--ticks", "300", "--in-process", "--out"])
+            .arg(&out),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    // One default configuration and every other level of the eight values, each for 4 methods.
+    assert!(stderr(&o).contains("184 of 184 runs to do"), "{}", stderr(&o));
+    let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary");
+    for knob in [
+        "run_ticks",
+        "worker_range_m",
+        "flood_period_ticks",
+        "courier_speed_mps",
+        "work_ticks",
+        "receive_range",
+        "hop_category_width",
+        "decision_attempts",
+    ] {
+        assert!(summary.contains(&format!("### {knob}")), "{knob}: {summary}");
+    }
+    // A verdict on the paper's order in every row of every table (30 levels).
+    let rows = summary
+        .lines()
+        .filter(|l| l.ends_with("| holds |") || l.ends_with("| does not hold |") || l.ends_with("| not shown |"))
+        .count();
+    assert_eq!(rows, 30, "{summary}");
+    assert!(out.join("sensitivity.png").is_file() && out.join("sensitivity.svg").is_file());
+    // The variants really differ where they should.
+    let range = std::fs::read_to_string(out.join("scenarios/exp2-3g3b_worker_range_m_0.75.toml")).expect("variant");
+    assert!(range.contains("worker_range_m = 0.75"), "{range}");
+    let rx = std::fs::read_to_string(out.join("scenarios/exp2-3g3b_receive_range_0.toml")).expect("variant");
+    assert_eq!(rx.matches("receive_range_m = 0.0").count(), 4, "every station: {rx}");
+}
