@@ -245,6 +245,30 @@ mod tests {
     }
 
     #[test]
+    fn segment_blocking_edge_cases() {
+        // The square [0.75, 1.25]^2.
+        let r = Rect::from_center(Vec2::new(1.0, 1.0), Vec2::new(0.5, 0.5));
+        let v = Vec2::new;
+        // Along an edge, or grazing a corner: touching the boundary is not passing through.
+        assert!(!r.blocks_segment(v(0.0, 1.25), v(2.0, 1.25)), "along the top edge");
+        assert!(!r.blocks_segment(v(0.75, 0.0), v(0.75, 2.0)), "along the left edge");
+        assert!(!r.blocks_segment(v(1.0, 1.5), v(1.5, 1.0)), "through the corner (1.25, 1.25)");
+        assert!(!r.blocks_segment(v(0.0, 1.0), v(0.75, 1.0)), "ending on the boundary");
+        // Just inside the boundary does pass through.
+        assert!(r.blocks_segment(v(0.0, 1.2499), v(2.0, 1.2499)), "a hair inside the top edge");
+        // An endpoint inside, both inside, across.
+        assert!(r.blocks_segment(v(1.0, 1.0), v(3.0, 3.0)));
+        assert!(r.blocks_segment(v(3.0, 3.0), v(1.0, 1.0)));
+        assert!(r.blocks_segment(v(0.9, 0.9), v(1.1, 1.1)));
+        assert!(r.blocks_segment(v(1.0, 0.0), v(1.0, 2.0)), "vertical, across");
+        // Zero length: blocked exactly when the point is inside.
+        assert!(r.blocks_segment(v(1.0, 1.0), v(1.0, 1.0)));
+        assert!(!r.blocks_segment(v(2.0, 2.0), v(2.0, 2.0)));
+        // Short of the rectangle, on the line that would cross it.
+        assert!(!r.blocks_segment(v(0.0, 1.0), v(0.7, 1.0)));
+    }
+
+    #[test]
     fn ray_exit_from_inside() {
         let b = Rect { min: Vec2::zeros(), max: Vec2::new(3.0, 3.0) };
         assert!((ray_exit(&b, Vec2::new(1.0, 1.0), Vec2::x()) - 2.0).abs() < 1e-12);

@@ -286,6 +286,29 @@ fn w3_recharging_takes_time_at_a_rate_that_does_not_depend_on_the_battery() {
 }
 
 #[test]
+fn occlusion_set_in_the_scenario_stops_messages_at_walls() {
+    // Two robots 0.3 m apart with a wall between them, and a third on the same side as the
+    // sender: with `radio.occlusion = true` the wall hides the far one.
+    for (occlusion, far_hears) in [(true, false), (false, true)] {
+        let text = format!(
+            "[framework]\nseed = 3\n[arena]\nwidth_m = 3.0\nheight_m = 3.0\n[workers]\ncount = 3\n[[obstacles]]\ncenter_m = [1.5, 1.5]\nsize_m = [0.05, 1.0]\n[radio]\nocclusion = {occlusion}\nworker_range_m = 0.5\n"
+        );
+        let sc = Arc::new(Scenario::from_toml(&text, "occlusion.toml").expect("valid"));
+        let mut w = World::new(sc, Method::Static);
+        place(&mut w, 0, 1.35, 1.5, 0.0);
+        place(&mut w, 1, 1.65, 1.5, 0.0);
+        place(&mut w, 2, 1.35, 1.8, 0.0);
+        let mut d = Delivery::default();
+        let mut actions = vec![Action::default(); 3];
+        actions[0].message = Some(b"t".to_vec());
+        w.step(&actions, &mut d);
+        assert_eq!(!d.source(1).inbox().is_empty(), far_hears, "occlusion {occlusion}: behind the wall");
+        assert!(!d.source(2).inbox().is_empty(), "occlusion {occlusion}: same side");
+        assert_eq!(w.radio_counters().occluded, u64::from(occlusion));
+    }
+}
+
+#[test]
 fn radio_reaches_neighbours_in_range_only() {
     let sc = scenario("[couriers]\ncount = 2\n[radio]\nworker_range_m = 0.5\ncourier_range_m = 0.5\n");
     let mut w = World::new(sc, Method::Decentralized);
