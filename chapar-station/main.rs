@@ -23,9 +23,10 @@ struct Args {
     seed: Option<u64>,
     #[arg(long)]
     run: String,
-    /// The IPC floor (`chapar bench`): answer every frame with an empty action, no controller.
-    #[arg(long, hide = true)]
-    floor: bool,
+    /// Its controller (always, in a real run), or for the bench and tests: floor,
+    /// exit-before-joining, stop-at=TICK.
+    #[arg(long, hide = true, default_value = "controller")]
+    behaviour: chapar_bus::Behaviour,
 }
 
 fn main() -> ExitCode {
@@ -37,7 +38,6 @@ fn main() -> ExitCode {
         args.seed,
         &args.run,
         AgentRef { role: Role::Station, id: args.id },
-        false,
-        args.floor,
+        args.behaviour,
     )
 }

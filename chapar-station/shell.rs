@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use chapar_bus::{AgentEnd, RunEnv, serve_agent};
+use chapar_bus::{AgentEnd, Behaviour, RunEnv, serve_agent};
 use chapar_core::Scenario;
 use chapar_core::controller::Agent;
 use chapar_core::scenario::{AgentRef, Method};
@@ -15,9 +15,11 @@ pub fn agent_main(
     seed: Option<u64>,
     run: &str,
     me: AgentRef,
-    hostile: bool,
-    floor: bool,
+    behaviour: Behaviour,
 ) -> ExitCode {
+    if behaviour == Behaviour::ExitBeforeJoining {
+        return ExitCode::from(1);
+    }
     let sc = match Scenario::load(scenario) {
         Ok(sc) => sc.with_overrides(seed, None),
         Err(e) => {
@@ -41,11 +43,16 @@ pub fn agent_main(
     let oversized = sc.radio.max_payload_bytes as usize + 1;
     let step =
         |s: &chapar_core::world::Sensors, inbox: chapar_core::world::Inbox<'_>, a: &mut chapar_core::world::Action| {
-            if floor {
-                return;
+            match behaviour {
+                Behaviour::Floor => return,
+                Behaviour::StopAt(t) if s.tick >= t => {
+                    // Alive, silent: the world sees a hung agent.
+                    let _ = nix::sys::signal::raise(nix::sys::signal::Signal::SIGSTOP);
+                }
+                _ => {}
             }
             controller.step_into(s, inbox, a);
-            if hostile {
+            if behaviour == Behaviour::Hostile {
                 // Every other tick a payload that is not a table, in between one over the size cap.
                 a.message = Some(if s.tick.is_multiple_of(2) {
                     vec![0xAB; 1 + (s.tick % 50) as usize]

@@ -103,7 +103,7 @@ pub fn scaled_scenario(n: u32, ticks: u64) -> String {
 }
 
 fn row(workers: u32, r: &RunResult, agents: usize, mode: &str) -> Row {
-    let p = r.perf;
+    let p = &r.perf;
     Row {
         workers,
         agents,
@@ -156,7 +156,8 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
                     run_id: None,
                     realtime: false,
                     kills: &[],
-                    hostile: &[],
+                    hooks: &[],
+                    reply_deadline: None,
                     floor: m == "floor",
                     record: (m == "record").then_some(recording.as_path()),
                 })?,

@@ -296,7 +296,8 @@ fn one_run(sweep: &Sweep, out: &Path, job: &Job, in_process: bool) -> Result<Run
         run_id: None,
         realtime: false,
         kills: &c.kills,
-        hostile: &[],
+        hooks: &[],
+        reply_deadline: None,
         floor: false,
         record: None,
     })

@@ -12,9 +12,9 @@ use std::time::Duration;
 use anyhow::{Context, anyhow};
 use tokio::process::{Child, Command};
 
-use chapar_bus::RunEnv;
+use chapar_bus::{Behaviour, RunEnv};
 use chapar_core::metrics::RunResult;
-use chapar_core::scenario::{Method, Role, Scenario};
+use chapar_core::scenario::{AgentRef, Method, Role, Scenario};
 
 use crate::Failure;
 
@@ -33,10 +33,12 @@ pub struct Launch<'a> {
     pub realtime: bool,
     /// `--kill` specs, executed by the world-server.
     pub kills: &'a [String],
-    /// Agents (`worker:3`) started with the hidden `--hostile` test hook.
-    pub hostile: &'a [String],
+    /// Agents started with another behaviour than their controller (test hooks).
+    pub hooks: &'a [(AgentRef, Behaviour)],
     /// The IPC floor of `chapar bench`: world and agents without physics or controllers.
     pub floor: bool,
+    /// The world's reply deadline for a silent agent (default: the bus's).
+    pub reply_deadline: Option<Duration>,
     /// Record the run to this MCAP file (the world-server writes it).
     pub record: Option<&'a Path>,
 }
@@ -123,6 +125,9 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
     if launch.floor {
         world_cmd.arg("--floor");
     }
+    if let Some(d) = launch.reply_deadline {
+        world_cmd.args(["--reply-deadline-ms", &d.as_millis().to_string()]);
+    }
     if let Some(path) = launch.record {
         world_cmd.arg("--record").arg(path);
     }
@@ -157,11 +162,13 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         };
         c.args(["--id", &id, "--scenario", &scenario, "--method", method, "--seed", &seed, "--run", run_id]);
         c.env("CHAPAR_WORLD_PID", &world_pid);
-        if launch.hostile.iter().any(|h| *h == a.to_string()) && a.role != Role::Station {
-            c.arg("--hostile");
-        }
-        if launch.floor {
-            c.arg("--floor");
+        let behaviour = if launch.floor {
+            Behaviour::Floor
+        } else {
+            launch.hooks.iter().find(|(who, _)| *who == a).map_or(Behaviour::Controller, |h| h.1)
+        };
+        if behaviour != Behaviour::Controller {
+            c.args(["--behaviour", &behaviour.to_string()]);
         }
         let child = c.spawn().map_err(|e| Failure::Runtime(anyhow!("cannot start {a}: {e}")))?;
         // Tell the world the agent's pid, so that it notices even a death before the agent joins.

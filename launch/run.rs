@@ -7,9 +7,10 @@ use std::time::Instant;
 use anyhow::anyhow;
 use clap::Args;
 
+use chapar_bus::Behaviour;
 use chapar_core::Scenario;
 use chapar_core::metrics::{Perf, RunResult};
-use chapar_core::scenario::Method;
+use chapar_core::scenario::{AgentRef, Method};
 use chapar_core::sim::Simulation;
 use chapar_core::view::Scene;
 use chapar_view::{Tap, TapOutputs};
@@ -46,9 +47,13 @@ pub struct RunArgs {
     /// station:2@600, random-worker:3@200..800 (drawn from the seed). Repeatable.
     #[arg(long = "kill", value_name = "SPEC")]
     pub kill: Vec<String>,
-    /// Test hook: this agent (worker:3) broadcasts garbage and oversized payloads.
+    /// Test hook: run this agent with another behaviour than its controller:
+    /// `robot:3=hostile`, `robot:2=exit-before-joining`, `robot:4=stop-at=50`. Repeatable.
+    #[arg(long = "hook", hide = true, value_parser = parse_hook)]
+    pub hooks: Vec<(AgentRef, Behaviour)>,
+    /// Test hook: how long the world waits for a silent agent before failing it (ms).
     #[arg(long, hide = true)]
-    pub hostile: Vec<String>,
+    pub reply_deadline_ms: Option<u64>,
     /// Name the run's iceoryx2 resources (default: a fresh id). For tests and debugging.
     #[arg(long, hide = true)]
     pub run_id: Option<String>,
@@ -112,13 +117,21 @@ fn parse_method(s: &str) -> Result<Method, String> {
     s.parse()
 }
 
+fn parse_hook(s: &str) -> Result<(AgentRef, Behaviour), String> {
+    let (who, what) = s.split_once('=').ok_or_else(|| format!("`{s}` is not AGENT=BEHAVIOUR (robot:3=hostile)"))?;
+    Ok((who.parse()?, what.parse()?))
+}
+
 pub fn run(args: &RunArgs) -> Result<(), Failure> {
     let mut base = Scenario::load(&args.scenario)?;
     for spec in &args.kill {
         base.add_fault(spec).map_err(|e| Failure::Input(anyhow!("--kill {e}")))?;
     }
-    if args.in_process && !args.hostile.is_empty() {
-        return Err(Failure::Input(anyhow!("--hostile needs the multi-process runtime")));
+    if args.in_process && !args.hooks.is_empty() {
+        return Err(Failure::Input(anyhow!("--hook needs the multi-process runtime")));
+    }
+    if let Some((who, _)) = args.hooks.iter().find(|(who, _)| !base.has_agent(*who)) {
+        return Err(Failure::Input(anyhow!("--hook: there is no {who} in {}", args.scenario.display())));
     }
     if args.in_process && args.mode == Mode::Realtime {
         return Err(Failure::Input(anyhow!("--mode realtime needs the multi-process runtime (drop --in-process)")));
@@ -157,8 +170,9 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
             run_id: args.run_id.clone(),
             realtime: args.mode == Mode::Realtime,
             kills: &args.kill,
-            hostile: &args.hostile,
+            hooks: &args.hooks,
             floor: false,
+            reply_deadline: args.reply_deadline_ms.map(std::time::Duration::from_millis),
             record: record.as_deref(),
         };
         if args.view {

@@ -124,7 +124,8 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
             run_id: Some(run_id.clone()),
             realtime: false,
             kills: &kills,
-            hostile: &[],
+            hooks: &[],
+            reply_deadline: None,
             floor: false,
             record: None,
         });

@@ -32,13 +32,10 @@ struct Args {
     /// The run's id (names its iceoryx2 resources).
     #[arg(long)]
     run: String,
-    /// Test hook: broadcast garbage and oversized payloads instead of the table, to check that
-    /// receivers and the world drop and count them.
-    #[arg(long, hide = true)]
-    hostile: bool,
-    /// The IPC floor (`chapar bench`): answer every frame with an empty action, no controller.
-    #[arg(long, hide = true)]
-    floor: bool,
+    /// Its controller (always, in a real run), or for the bench and tests: floor, hostile,
+    /// exit-before-joining, stop-at=TICK.
+    #[arg(long, hide = true, default_value = "controller")]
+    behaviour: chapar_bus::Behaviour,
 }
 
 fn main() -> ExitCode {
@@ -48,15 +45,7 @@ fn main() -> ExitCode {
         RobotRole::Courier => Role::Courier,
     };
     chapar_bus::process::die_with_parent();
-    agent_main(
-        &args.scenario,
-        args.method,
-        args.seed,
-        &args.run,
-        AgentRef { role, id: args.id },
-        args.hostile,
-        args.floor,
-    )
+    agent_main(&args.scenario, args.method, args.seed, &args.run, AgentRef { role, id: args.id }, args.behaviour)
 }
 
 #[path = "../chapar-station/shell.rs"]

@@ -16,7 +16,7 @@ use clap::Parser;
 use chapar_bus::frame::{BYE_TICK, FrameParts};
 use chapar_bus::{RunEnv, WorldLink};
 use chapar_core::Scenario;
-use chapar_core::metrics::{Perf, Recorder, RunResult};
+use chapar_core::metrics::{Detected, Detection, Perf, Recorder, RunResult};
 use chapar_core::scenario::Method;
 use chapar_core::view::Scene;
 use chapar_core::world::{Action, Delivery, World};
@@ -61,6 +61,9 @@ struct Args {
     /// How long to wait for every agent to connect.
     #[arg(long, default_value_t = 60.0)]
     startup_timeout_s: f64,
+    /// How long an alive agent may stay silent on a tick before it is failed (default 10 s).
+    #[arg(long, value_name = "MS")]
+    reply_deadline_ms: Option<u64>,
 }
 
 fn main() -> ExitCode {
@@ -104,6 +107,7 @@ fn main() -> ExitCode {
         record: args.record.clone(),
         live: args.live,
         pace: args.pace,
+        reply_deadline: args.reply_deadline_ms.map(Duration::from_millis),
     };
     let outcome = serve(Arc::new(sc), args.method, env, &opts);
     if chapar_bus::process::parent_gone() {
@@ -142,6 +146,7 @@ struct Opts {
     record: Option<PathBuf>,
     live: bool,
     pace: Option<f64>,
+    reply_deadline: Option<Duration>,
 }
 
 /// Paces the lockstep loop for a viewer: waits to `pace` ticks per second, blocks while paused,
@@ -232,6 +237,9 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
     let agents: Vec<_> = world.agents().iter().map(|a| a.agent).collect();
     let n = agents.len();
     let mut link = WorldLink::create(env, &agents)?;
+    if let Some(d) = opts.reply_deadline {
+        link.set_reply_deadline(d);
+    }
     // Every service of the run exists now. The launcher starts the agents only after this
     // line, so that no agent ever creates a service: one killed while creating it would leave
     // it half made, and nobody could open it again.
@@ -274,9 +282,17 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
         new
     })?;
     let startup_s = opts.process_start.elapsed().as_secs_f64();
+    let mut detections = Vec::new();
+    let mut detected = |i: usize, tick: u64, how: Detected| {
+        let unix_ms = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64() * 1000.0);
+        detections.push(Detection { target: agents[i].to_string(), tick, how, unix_ms });
+    };
     for &i in &never_joined {
         tracing::warn!(agent = %agents[i], "agent died before it joined; it fails at tick 0");
         world.fail(i, false);
+        detected(i, 0, Detected::BeforeJoining);
     }
     let start = Instant::now();
     let cpu_start = cpu_seconds();
@@ -339,9 +355,15 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
         }
         link.publish(&FrameParts { tick, over: false, sensors: &sensors, alive: &alive, delivery: &delivery })?;
         let collected = link.collect(tick, &alive, &mut actions, &mut got, until)?;
-        for &i in collected.dead.iter().chain(&collected.hung) {
-            tracing::warn!(agent = %agents[i], tick, "agent failed (process gone or silent)");
+        for &i in &collected.dead {
+            tracing::warn!(agent = %agents[i], tick, "agent failed (process gone)");
             world.fail(i, false);
+            detected(i, tick, Detected::Dead);
+        }
+        for &i in &collected.hung {
+            tracing::warn!(agent = %agents[i], tick, "agent failed (alive, silent past the reply deadline)");
+            world.fail(i, false);
+            detected(i, tick, Detected::Silent);
         }
         world.count_invalid(collected.invalid);
         for (a, &fresh) in actions.iter_mut().zip(&got) {
@@ -408,6 +430,7 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
         agent_rss_mb: memory.0,
         agent_pss_mb: memory.1,
         world_cpu_pct: 100.0 * cpu_s / wall_s.max(1e-9),
+        detections,
         ..Perf::from_ticks(wall_s, sc.framework.run_ticks, &mut tick_us)
     };
     if let Some(tap) = tap {

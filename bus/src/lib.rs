@@ -9,9 +9,12 @@
 //! - [`link`]: the run's services ([`RunEnv`]), the world's end ([`WorldLink`]) and an agent's
 //!   end ([`AgentLink`]): handshake, lockstep, blocking waits, dead-node detection and cleanup.
 //! - [`process`]: dying with the launcher.
+//! - [`behaviour`]: what an agent process does with its frames (its controller, or a test hook).
 
+pub mod behaviour;
 pub mod frame;
 pub mod link;
 pub mod process;
 
+pub use behaviour::Behaviour;
 pub use link::{AgentEnd, AgentLink, BusError, Collected, Frame, FrameObserver, RunEnv, WorldLink, serve_agent};

@@ -305,6 +305,8 @@ pub struct WorldLink {
     /// and per agent a spare message buffer.
     pending: Vec<usize>,
     spares: Vec<Vec<u8>>,
+    /// How long an alive but silent agent may take to answer a tick before it is failed.
+    reply_deadline: Duration,
 }
 
 impl std::fmt::Debug for WorldLink {
@@ -345,6 +347,7 @@ impl WorldLink {
             pids: vec![None; agents.len()],
             pending: Vec::with_capacity(agents.len()),
             spares: vec![Vec::new(); agents.len()],
+            reply_deadline: REPLY_DEADLINE,
         })
     }
 
@@ -509,7 +512,7 @@ impl WorldLink {
                 if pending.is_empty() {
                     return Ok(done);
                 }
-                if start.elapsed() >= REPLY_DEADLINE {
+                if start.elapsed() >= self.reply_deadline {
                     done.hung.append(pending);
                     return Ok(done);
                 }
@@ -521,6 +524,12 @@ impl WorldLink {
             }
             let _ = self.ack.timed_wait(|_| {}, wait).map_err(ipc("wait for actions"))?;
         }
+    }
+
+    /// How long an alive but silent agent may take to answer before it is failed (default
+    /// [`REPLY_DEADLINE`]).
+    pub fn set_reply_deadline(&mut self, d: Duration) {
+        self.reply_deadline = d;
     }
 
     /// Kill agent `i`'s process for real (SIGKILL, a planned fault), wait until it is gone and

@@ -230,8 +230,31 @@ pub struct Trips {
     pub all: TripStats,
 }
 
+/// How the world learned of a failure it did not plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Detected {
+    /// The agent's process ended or its node died: seen within a liveness check.
+    Dead,
+    /// Alive but silent past the reply deadline.
+    Silent,
+    /// The process ended before it joined the bus: it fails at tick 0.
+    BeforeJoining,
+}
+
+/// When the world decided an unplanned failure, on the wall clock (for measuring how fast a
+/// death is detected: the one who killed knows when it did).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    pub target: String,
+    pub tick: u64,
+    pub how: Detected,
+    /// Milliseconds since the Unix epoch (CLOCK_REALTIME) when the world decided.
+    pub unix_ms: f64,
+}
+
 /// How fast the run went (not part of the deterministic result).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Perf {
     /// Wall time of the tick loop.
@@ -247,6 +270,8 @@ pub struct Perf {
     pub agent_pss_mb: f64,
     /// The world-server's CPU time over the tick loop's wall time, percent.
     pub world_cpu_pct: f64,
+    /// Failures the world found (not planned), and when on the wall clock.
+    pub detections: Vec<Detection>,
 }
 
 impl Perf {

@@ -625,6 +625,16 @@ impl Scenario {
         workers.chain(couriers).chain(stations).collect()
     }
 
+    /// Whether the scenario has this agent (under some method).
+    pub fn has_agent(&self, a: AgentRef) -> bool {
+        let limit = match a.role {
+            Role::Worker => self.workers.count,
+            Role::Courier => self.couriers.count,
+            Role::Station => self.stations.len() as u16,
+        };
+        (1..=limit).contains(&a.id)
+    }
+
     /// Add a planned failure (`--kill SPEC`), checked against this scenario.
     pub fn add_fault(&mut self, spec: &str) -> Result<(), String> {
         let f: FaultSpec = spec.parse()?;

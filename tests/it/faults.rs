@@ -89,8 +89,13 @@ fn a_planned_kill_really_kills_the_process_and_the_run_goes_on() {
     assert!(leftovers(&run).is_empty(), "{:?}", leftovers(&run));
 }
 
+/// Now, on the wall clock, in ms since the Unix epoch (the clock the world stamps detections with).
+fn unix_ms() -> f64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64() * 1000.0)
+}
+
 #[test]
-fn an_external_sigkill_is_detected_within_two_ticks() {
+fn an_external_sigkill_is_detected_within_two_ticks_and_milliseconds_not_the_reply_deadline() {
     let _serial = serial();
     let run = run_id("ext");
     let child = spawn_paper_run(&["--json", "--method", "static", "--ticks", "4000", "--run-id", &run]);
@@ -117,6 +122,7 @@ fn an_external_sigkill_is_detected_within_two_ticks() {
     assert!(wait_for(Duration::from_secs(10), || tick() > 20), "frames flow");
     let (pid, _) = victim().expect("robot 7 runs");
     let before = tick();
+    let killed_ms = unix_ms();
     kill9(pid);
     // The victim is dead now; the world has published at most this tick (the watcher samples
     // every 0.1 ms, less than a tick).
@@ -135,7 +141,80 @@ fn an_external_sigkill_is_detected_within_two_ticks() {
         "killed between ticks {before} and {after}, detected at {detected}"
     );
     assert_eq!(r["robots"][6]["alive"], false);
+    // Measured, not assumed: the world decided within a liveness check of the kill, far from
+    // the 10 s reply deadline it would have waited for with a broken death detector.
+    let d = &r["perf"]["detections"][0];
+    assert_eq!((d["target"].as_str(), d["how"].as_str()), (Some("worker:7"), Some("dead")), "{d}");
+    let latency_ms = d["unix_ms"].as_f64().expect("when") - killed_ms;
+    eprintln!("kill to detection: {latency_ms:.1} ms");
+    assert!((0.0..1000.0).contains(&latency_ms), "detected {latency_ms:.1} ms after the kill");
     assert!(leftovers(&run).is_empty(), "{:?}", leftovers(&run));
+}
+
+#[test]
+fn a_hung_agent_alive_but_silent_is_failed_at_the_reply_deadline() {
+    let _serial = serial();
+    let run = run_id("hung");
+    // Robot 4 stops itself (SIGSTOP) at tick 50; the world gives silent agents 400 ms.
+    let o = output(chapar().arg("run").arg(repo("scenarios/paper/exp2-3g3b.toml")).args([
+        "--json",
+        "--method",
+        "static",
+        "--ticks",
+        "120",
+        "--run-id",
+        &run,
+        "--hook",
+        "robot:4=stop-at=50",
+        "--reply-deadline-ms",
+        "400",
+    ]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: Value = serde_json::from_str(stdout(&o).trim()).expect("json");
+    let f = &r["faults"][0];
+    assert_eq!(
+        (f["target"].as_str(), f["planned"].as_bool(), f["tick"].as_u64()),
+        (Some("worker:4"), Some(false), Some(50)),
+        "{f}"
+    );
+    assert_eq!(r["perf"]["detections"][0]["how"], "silent", "{}", r["perf"]);
+    assert_eq!(r["robots"][3]["alive"], false);
+    assert_eq!(r["ticks"], 120, "the run went on");
+    assert!(leftovers(&run).is_empty(), "the stopped process is gone too: {:?}", leftovers(&run));
+}
+
+#[test]
+fn an_agent_that_dies_during_start_up_fails_at_tick_0_and_the_run_goes_on() {
+    let _serial = serial();
+    let run = run_id("doa");
+    let o = output(chapar().arg("run").arg(repo("scenarios/paper/exp2-3g3b.toml")).args([
+        "--json",
+        "--method",
+        "decentralized",
+        "--ticks",
+        "100",
+        "--run-id",
+        &run,
+        "--hook",
+        "robot:2=exit-before-joining",
+    ]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: Value = serde_json::from_str(stdout(&o).trim()).expect("json");
+    let f = &r["faults"][0];
+    assert_eq!((f["target"].as_str(), f["tick"].as_u64()), (Some("worker:2"), Some(0)), "{f}");
+    assert_eq!(r["perf"]["detections"][0]["how"], "before_joining");
+    assert_eq!(r["robots"][1]["alive"], false);
+    assert_eq!(r["ticks"], 100);
+    assert!(leftovers(&run).is_empty(), "{:?}", leftovers(&run));
+}
+
+#[test]
+fn hooks_are_checked_like_any_flag() {
+    let scenario = repo("scenarios/paper/exp2-3g3b.toml");
+    for bad in ["robot:99=hostile", "robot:2=sleepy", "robot:2", "station:x=floor"] {
+        let o = output(chapar().arg("run").arg(&scenario).args(["--hook", bad]));
+        assert_eq!(o.status.code(), Some(2), "{bad}: {}", stderr(&o));
+    }
 }
 
 #[test]
@@ -209,8 +288,8 @@ fn payloads_that_are_not_tables_are_dropped_and_counted_not_fatal() {
         "--json",
         "--ticks",
         "300",
-        "--hostile",
-        "worker:3",
+        "--hook",
+        "robot:3=hostile",
     ]));
     assert!(o.status.success(), "{}", stderr(&o));
     let r: Value = serde_json::from_str(stdout(&o).trim()).expect("json");

@@ -165,3 +165,82 @@ fn bench_yields_a_row_per_mode() {
         assert!(r["startup_s"].as_f64().is_some_and(|v| v > 0.0));
     }
 }
+
+/// A small, fast scenario for real-time runs: 20 ms ticks.
+const FAST: &str = r#"
+name = "fast"
+[framework]
+seed = 2
+control_period_ms = 20.0
+run_ticks = 120
+[arena]
+width_m = 2.0
+height_m = 2.0
+[[spots]]
+center_m = [1.6, 1.6]
+size_m = 0.3
+color = "green"
+[workers]
+count = 4
+foraging_threshold_ticks = 1000
+"#;
+
+#[test]
+fn realtime_keeps_a_late_agents_last_command_and_says_so_in_the_mode() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("fast.toml");
+    std::fs::write(&path, FAST).expect("write");
+    let rec = dir.path().join("rt.mcap");
+    let run = run_id("rt");
+    // Worker 3 stops itself at tick 30: from then on it is late every tick (alive, silent).
+    let o = output(
+        chapar()
+            .arg("run")
+            .arg(&path)
+            .args(["--json", "--mode", "realtime", "--run-id", &run, "--hook", "robot:3=stop-at=30"])
+            .args(["--reply-deadline-ms", "500", "--record"])
+            .arg(&rec),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: Value = serde_json::from_str(stdout(&o).trim()).expect("json");
+    assert_eq!(r["mode"], "multi-process-realtime");
+    assert_eq!(r["ticks"], 120);
+    assert_eq!(r["robots"][2]["alive"], true, "late is not dead: {}", r["faults"]);
+    // It keeps its last command: the same wheel speeds move it on every tick (a straight leg
+    // or a turn of the random walk), and its announced state stays as it was.
+    let recording = chapar_view::Recording::read(&rec).expect("recording");
+    let pose = |t: usize| {
+        let a = &recording.ticks[t].agents[2];
+        (a.x, a.y, a.heading, a.status)
+    };
+    let (x0, y0, h0, s0) = pose(40);
+    let (x1, y1, h1, s1) = pose(100);
+    assert!((x1 - x0).abs() + (y1 - y0).abs() + (h1 - h0).abs() > 1e-3, "it moved on its last command");
+    assert_eq!(s0, s1, "and said nothing new");
+    assert!(leftovers(&run).is_empty(), "{:?}", leftovers(&run));
+}
+
+#[test]
+fn lost_and_occluded_messages_are_counted_alike_in_both_runtimes() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("lossy.toml");
+    let text = std::fs::read_to_string(repo("scenarios/paper/exp2-3g3b.toml"))
+        .expect("paper scenario")
+        .replace("occlusion = false", "occlusion = true")
+        .replace("loss_probability = 0.0", "loss_probability = 0.2");
+    std::fs::write(&path, text).expect("write");
+    let args = ["--json", "--method", "decentralized", "--ticks", "200", "--seed", "3"];
+    let mp = output(chapar().arg("run").arg(&path).args(args));
+    assert!(mp.status.success(), "{}", stderr(&mp));
+    let ip = output(chapar().arg("run").arg(&path).args(args).arg("--in-process"));
+    assert!(ip.status.success(), "{}", stderr(&ip));
+    let radio: Value = serde_json::from_str::<Value>(stdout(&mp).trim()).expect("json")["radio"].clone();
+    assert!(radio["lost"].as_u64().unwrap_or(0) > 0 && radio["occluded"].as_u64().unwrap_or(0) > 0, "{radio}");
+    let lost = radio["lost"].as_f64().unwrap_or(0.0);
+    let heard = radio["deliveries"].as_f64().unwrap_or(0.0);
+    let rate = lost / (lost + heard);
+    assert!((0.15..0.25).contains(&rate), "lost {rate:.3} of the receptions in range and in sight (p = 0.2)");
+    assert_eq!(without_mode_and_perf(&stdout(&mp)), without_mode_and_perf(&stdout(&ip)), "the same draws");
+}

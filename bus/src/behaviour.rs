@@ -1,0 +1,74 @@
+//! What an agent process does with its frames: run its controller (always, in a real run), or
+//! something else for the bench and the tests that check how the world copes.
+
+use std::fmt;
+use std::str::FromStr;
+
+/// An agent process's behaviour (the hidden `--behaviour` flag of the agent binaries).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Behaviour {
+    /// Its controller: every real run.
+    #[default]
+    Controller,
+    /// The IPC floor of `chapar bench`: an empty action per frame, no controller.
+    Floor,
+    /// Broadcast garbage and oversized payloads instead of its table (receivers and the world
+    /// must drop and count them).
+    Hostile,
+    /// Exit before joining the bus: a death during start-up.
+    ExitBeforeJoining,
+    /// Stop itself (SIGSTOP) when the frame of this tick arrives: alive but silent, a hung agent.
+    StopAt(u64),
+}
+
+impl FromStr for Behaviour {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "controller" => Behaviour::Controller,
+            "floor" => Behaviour::Floor,
+            "hostile" => Behaviour::Hostile,
+            "exit-before-joining" => Behaviour::ExitBeforeJoining,
+            _ => match s.strip_prefix("stop-at=") {
+                Some(t) => Behaviour::StopAt(t.parse().map_err(|_| format!("`{t}` is not a tick"))?),
+                None => {
+                    return Err(format!(
+                        "unknown behaviour `{s}` (controller, floor, hostile, exit-before-joining, stop-at=TICK)"
+                    ));
+                }
+            },
+        })
+    }
+}
+
+impl fmt::Display for Behaviour {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Behaviour::Controller => f.write_str("controller"),
+            Behaviour::Floor => f.write_str("floor"),
+            Behaviour::Hostile => f.write_str("hostile"),
+            Behaviour::ExitBeforeJoining => f.write_str("exit-before-joining"),
+            Behaviour::StopAt(t) => write!(f, "stop-at={t}"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn behaviours_read_back_as_written() {
+        for b in [
+            Behaviour::Controller,
+            Behaviour::Floor,
+            Behaviour::Hostile,
+            Behaviour::ExitBeforeJoining,
+            Behaviour::StopAt(50),
+        ] {
+            assert_eq!(b.to_string().parse::<Behaviour>(), Ok(b));
+        }
+        assert!("stop-at=x".parse::<Behaviour>().is_err());
+        assert!("sleepy".parse::<Behaviour>().unwrap_err().contains("stop-at=TICK"));
+    }
+}
