@@ -69,6 +69,6 @@ mod tests {
             assert_eq!(b.to_string().parse::<Behaviour>(), Ok(b));
         }
         assert!("stop-at=x".parse::<Behaviour>().is_err());
-        assert!("sleepy".parse::<Behaviour>().unwrap_err().contains("stop-at=TICK"));
+        assert!("sleepy".parse::<Behaviour>().err().is_some_and(|e| e.contains("stop-at=TICK")));
     }
 }
