@@ -808,7 +808,8 @@ impl World {
         }
     }
 
-    /// Differential drive, integrated exactly along arcs per sub-step, with collisions: each
+    /// Differential drive, integrated exactly along arcs per sub-step, with collisions against
+    /// the arena's walls and obstacles (PAPER E1) and other bodies: each
     /// robot in index order moves as far along its sub-step as it can without overlapping a
     /// wall, an obstacle or another body (bisection on the fraction of the step). Bodies never
     /// overlap because a move is only ever shortened, and the start state has no overlap.
