@@ -178,6 +178,41 @@ pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
     Ok(())
 }
 
+/// Agent processes per core that parallel runs may have in flight together. A lockstep run of
+/// hundreds of processes needs the cores to itself: on 2 cores, two 658-process runs at once
+/// starved each other's agents past the 10 s reply deadline (one run's start-up while the
+/// other ticked). A run larger than the budget runs alone.
+const PROCESSES_PER_CORE: usize = 200;
+
+/// How many agent processes the running runs have, against a budget: a run starts when it fits,
+/// or when nothing else is running.
+#[derive(Debug)]
+struct Budget {
+    limit: usize,
+    in_flight: Mutex<usize>,
+    freed: std::sync::Condvar,
+}
+
+impl Budget {
+    fn take(&self, weight: usize) {
+        let Ok(mut n) = self.in_flight.lock() else { return };
+        while *n > 0 && *n + weight > self.limit {
+            match self.freed.wait(n) {
+                Ok(g) => n = g,
+                Err(_) => return,
+            }
+        }
+        *n += weight;
+    }
+
+    fn give(&self, weight: usize) {
+        if let Ok(mut n) = self.in_flight.lock() {
+            *n = n.saturating_sub(weight);
+        }
+        self.freed.notify_all();
+    }
+}
+
 /// Set by the Ctrl-C watcher: stop starting runs.
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
@@ -194,6 +229,20 @@ fn execute(
     }
     let n_jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get())).clamp(1, 64);
     let total = todo.len();
+    // Each configuration's weight: its agent processes (in process: none to speak of).
+    let weights: Vec<usize> = sweep
+        .configs
+        .iter()
+        .map(|c| {
+            if in_process {
+                return 1;
+            }
+            Scenario::load(&out.join(&c.scenario)).map_or(1, |sc| sc.agent_list(c.method).len() + 1)
+        })
+        .collect();
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let budget = Budget { limit: PROCESSES_PER_CORE * cores, in_flight: Mutex::new(0), freed: Default::default() };
+    let (budget, weights) = (&budget, &weights);
     let queue = Arc::new(Mutex::new(todo));
     let (tx, rx) = mpsc::channel::<(Job, Result<RunResult, Failure>)>();
     // Ctrl-C: let the running runs stop (they watch for it themselves), start no more.
@@ -231,7 +280,10 @@ fn execute(
                         break;
                     }
                     let Some(job) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { break };
+                    let weight = weights[job.config];
+                    budget.take(weight);
                     let result = one_run(sweep, out, &job, in_process);
+                    budget.give(weight);
                     if tx.send((job, result)).is_err() {
                         break;
                     }
