@@ -691,3 +691,60 @@ fn w7_a_join_race_in_the_world_leaves_the_spot_at_its_capacity() {
     let left: Vec<u16> = r.robots.iter().filter(|x| x.spot.is_none()).map(|x| x.id).collect();
     assert_eq!(left, vec![last.1], "the last to join left: joins {joined:?}");
 }
+
+/// A worker of TWO_SPOTS' parameters (threshold 3) that knows `rows`, decided at tick 2 at
+/// (0.5, 1.5) and is now travelling.
+fn travelling_worker(rows: &[Row]) -> Worker {
+    let sc = scenario(TWO_SPOTS);
+    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    w.table = table_of(rows);
+    for t in 0..3 {
+        w.step(&sensors(t, [0.5, 1.5]), Inbox::EMPTY);
+    }
+    assert_eq!(w.status(), Status::Travelling, "decided (W5)");
+    w
+}
+
+#[test]
+fn w6_a_known_spot_on_the_way_is_taken_only_if_it_still_needs_robots() {
+    let far = green(2.5, 1.5, 0, 0);
+    let full = Row { deployed: 3, needed: 0, occupied: true, ..green(1.5, 1.5, 0, 0) };
+    let open = Row { deployed: 1, needed: 2, occupied: true, ..green(1.5, 1.5, 0, 0) };
+    let on_near = |t| Sensors { ground: Some(Color::Green), ..sensors(t, [1.5, 1.5]) };
+    // The near spot is full: the worker passes it by and goes on to the far one.
+    let mut w = travelling_worker(&[far, full]);
+    assert_eq!(w.target(), Some(0), "the full spot is not chosen");
+    w.step(&on_near(3), Inbox::EMPTY);
+    assert_eq!((w.status(), w.target()), (Status::Travelling, Some(0)), "a full spot is not joined on the way");
+    assert_eq!(w.table.rows()[1].deployed, 3);
+    // The same spot with places left is taken instead (W6).
+    let mut w = travelling_worker(&[far, open]);
+    w.step(&on_near(3), Inbox::EMPTY);
+    assert_eq!((w.status(), w.target()), (Status::Working, Some(1)));
+    assert_eq!(w.table.rows()[1].deployed, 2, "M2: it counts itself in");
+}
+
+#[test]
+fn w7_a_trip_is_given_up_exactly_at_its_deadline() {
+    // 1 m away at 0.1 m/s with 0.256 s ticks: 39.06 ticks straight; factor 2 and 5 s of slack
+    // give up at tick 2 + floor(78.125 + 19.53) = 99.
+    let text = format!("{TWO_SPOTS}\n[method]\ntrip_deadline_factor = 2.0\ntrip_deadline_slack_s = 5.0\n");
+    let sc = scenario(&text);
+    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    w.table = table_of(&[green(1.5, 1.5, 0, 0)]);
+    for t in 0..3 {
+        w.step(&sensors(t, [0.5, 1.5]), Inbox::EMPTY);
+    }
+    assert_eq!(w.status(), Status::Travelling);
+    let deadline = sc.method.trip_deadline.at(2, 1.0, 0.1, 0.256);
+    assert_eq!(deadline, 99);
+    // Stuck where it is (the sensors never change): still on its way one tick before...
+    for t in 3..deadline {
+        let a = w.step(&sensors(t, [0.5, 1.5]), Inbox::EMPTY);
+        assert_eq!((w.status(), a.abandon), (Status::Travelling, None), "tick {t}");
+    }
+    // ... and gives up at it, saying why.
+    let a = w.step(&sensors(deadline, [0.5, 1.5]), Inbox::EMPTY);
+    assert_ne!(w.status(), Status::Travelling);
+    assert_eq!(a.abandon, Some(crate::world::Abandon::Deadline));
+}
