@@ -32,7 +32,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_value = "10,50,100")]
     pub robots: Vec<u32>,
     /// Ticks per measurement.
-    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, default_value_t = 1000, value_parser = crate::args::ticks, allow_negative_numbers = true)]
     pub ticks: u64,
     #[arg(long, default_value = "decentralized", value_parser = |s: &str| s.parse::<Method>())]
     pub method: Method,

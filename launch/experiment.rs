@@ -34,7 +34,7 @@ pub struct ExperimentArgs {
     /// (swarm size, PAPER F4), or a sweep file (SWEEP.toml).
     pub what: String,
     /// Runs per configuration (paper: 10).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::runs, allow_negative_numbers = true)]
     pub runs: Option<u32>,
     /// Runs at the same time (default: the number of cores).
     #[arg(long)]
@@ -46,7 +46,7 @@ pub struct ExperimentArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Run length in ticks (default: each scenario's).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, value_parser = crate::args::ticks, allow_negative_numbers = true)]
     pub ticks: Option<u64>,
     /// Start over in an output directory that holds another sweep.
     #[arg(long)]
@@ -109,6 +109,12 @@ pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
         "sensitivity" => crate::report::Kind::Sensitivity,
         _ => crate::report::Kind::Sweep,
     };
+    if kind == crate::report::Kind::Sweep && !Path::new(&args.what).is_file() {
+        return Err(Failure::Input(anyhow!(
+            "`{}` is neither a built-in experiment (paper, robustness, scale, sensitivity) nor a sweep file (docs/sweep.md)",
+            args.what
+        )));
+    }
     let out = args.out.clone().unwrap_or_else(|| {
         let name = if kind != crate::report::Kind::Sweep {
             args.what.clone()
@@ -130,6 +136,14 @@ pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
     } else {
         sweep::from_file(Path::new(&args.what), &out, args.runs, args.seed, args.ticks)?
     };
+    // Every configuration's planned failures must hit somebody: checked before any run starts.
+    for c in &sweep.configs {
+        let mut sc = Scenario::load(&out.join(&c.scenario))?.with_overrides(None, sweep.ticks);
+        for k in &c.kills {
+            sc.add_fault(k).map_err(|e| Failure::Input(anyhow!("{} / {}: --kill {e}", c.env, c.method)))?;
+        }
+        sc.check_faults_for(c.method).map_err(|e| Failure::Input(anyhow!("{} / {}: {e}", c.env, c.method)))?;
+    }
     let params_path = out.join("params.json");
     let runs_path = out.join("runs.jsonl");
     let params = serde_json::to_string_pretty(&sweep).map_err(|e| Failure::Runtime(e.into()))?;
@@ -213,6 +227,9 @@ impl Budget {
     }
 }
 
+/// How often a progress line is printed when stderr is not a terminal.
+const PROGRESS_EVERY: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// Set by the Ctrl-C watcher: stop starting runs.
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
@@ -293,6 +310,12 @@ fn execute(
         drop(tx);
         let mut executed = 0;
         let mut first_error = None;
+        // Without a terminal (a script, a CI log) the bar is hidden: say how far it got instead,
+        // every few seconds.
+        let quiet = !std::io::stderr().is_terminal();
+        let started = Instant::now();
+        let mut told = Instant::now();
+        let mut done = 0usize;
         for (job, result) in rx {
             match result {
                 Ok(r) => {
@@ -317,6 +340,16 @@ fn execute(
                 }
             }
             bar.inc(1);
+            done += 1;
+            if quiet && told.elapsed() >= PROGRESS_EVERY && done < total {
+                told = Instant::now();
+                let t = started.elapsed().as_secs_f64();
+                let left = t / done as f64 * (total - done) as f64;
+                eprintln!(
+                    "experiment {}: {done} of {total} runs done, {t:.0} s so far, about {left:.0} s to go",
+                    sweep.name
+                );
+            }
         }
         bar.finish_and_clear();
         match first_error {

@@ -4,6 +4,7 @@
 //! Exit codes: 0 ok, 2 bad input (scenario, flags), 1 runtime failure. Errors are printed once,
 //! with their chain, never as a panic.
 
+mod args;
 mod bench;
 mod claims;
 mod experiment;

@@ -27,8 +27,10 @@ pub struct RenderArgs {
     /// A folder of PNG frames (tick-000123.png) of the same ticks.
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
+    /// First tick of an animation (default: the recording's first).
     #[arg(long)]
     pub from: Option<u64>,
+    /// Last tick of an animation, included (default: the recording's last).
     #[arg(long)]
     pub to: Option<u64>,
     /// Draw every k-th tick of an animation.

@@ -494,8 +494,10 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
                 "green spots found",
                 "deployed in green",
                 "absorption %",
+                "eventually working %",
+                "mean fill after T %",
                 "saturation",
-                "starved at end",
+                "trips reached %",
             ],
             configs(None).map(|(c, n, m)| {
                 vec![
@@ -506,8 +508,10 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
                     est(&m.green_found),
                     est(&m.deployed_green),
                     est(&m.absorption),
+                    est(&m.eventually_working),
+                    est(&m.fill),
                     est(&m.saturation),
-                    est(&m.starved),
+                    est(&m.trips_reached),
                 ]
             }),
         ),

@@ -21,17 +21,19 @@ use crate::Failure;
 pub struct RunArgs {
     /// The scenario file (TOML).
     pub scenario: PathBuf,
-    /// Task-allocation method; defaults to the scenario's `[method] name`.
+    /// Task-allocation method: static (1), dynamic (2), decentralized (3, couriers and chained
+    /// stations) or centralized (4, one arena-wide station); defaults to the scenario's
+    /// `[method] name`.
     #[arg(long, value_parser = parse_method)]
     pub method: Option<Method>,
     /// Seed of the first run; defaults to the scenario's `framework.seed`.
     #[arg(long)]
     pub seed: Option<u64>,
     /// Number of runs, with seeds seed, seed+1, ...
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, default_value_t = 1, value_parser = crate::args::runs, allow_negative_numbers = true)]
     pub runs: u32,
     /// Run length in ticks; defaults to the scenario's `framework.run_ticks`.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, value_parser = crate::args::ticks, allow_negative_numbers = true)]
     pub ticks: Option<u64>,
     /// Step every controller in this one process instead of one process per agent.
     #[arg(long)]
@@ -150,6 +152,11 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
         return Err(Failure::Input(anyhow!("--pace paces a viewed run: add --view")));
     }
     let method = args.method.unwrap_or(base.method.method);
+    let mut checked = base.clone();
+    if let Some(t) = args.ticks {
+        checked.framework.run_ticks = t;
+    }
+    checked.check_faults_for(method).map_err(|e| Failure::Input(anyhow!("{}: {e}", args.scenario.display())))?;
     let first_seed = args.seed.unwrap_or(base.framework.seed);
     for k in 0..u64::from(args.runs) {
         let mut sc = base.clone();

@@ -21,14 +21,15 @@ use crate::mp::{Launch, new_run_id, run_multi};
 #[derive(Debug, Args)]
 pub struct SoakArgs {
     /// Number of runs.
-    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, default_value_t = 100, value_parser = crate::args::runs, allow_negative_numbers = true)]
     pub runs: u32,
     /// Planned kills per run.
     #[arg(long, default_value_t = 3)]
     pub kills: u32,
     /// Run length in ticks.
-    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(10..))]
+    #[arg(long, default_value_t = 1000, value_parser = crate::args::soak_ticks, allow_negative_numbers = true)]
     pub ticks: u64,
+    /// Seed of run 0; run k uses seed + k (and draws its kills from it).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Scenario (default: the paper's experiment 2, built in).

@@ -91,6 +91,10 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     }
+    if let Err(e) = sc.check_faults_for(args.method) {
+        eprintln!("world-server: error: {e}");
+        return ExitCode::from(2);
+    }
     let env = match RunEnv::new(&args.run) {
         Ok(env) => env,
         Err(e) => {

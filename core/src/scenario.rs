@@ -562,6 +562,14 @@ pub struct Scenario {
     pub radio: Radio,
     pub method: MethodParams,
     pub faults: Vec<FaultSpec>,
+    /// Where each of `faults` was given, for messages: `faults[2]` (the file), `--kill SPEC`.
+    pub fault_sources: Vec<String>,
+}
+
+/// How a target is written in a fault spec: `robot:3`, `courier:1`, `station:2`.
+fn spec_target(a: AgentRef) -> String {
+    let role = if a.role == Role::Worker { "robot" } else { a.role.name() };
+    format!("{role}:{}", a.id)
 }
 
 /// Clearance kept between start positions, and between a start position and anything else.
@@ -640,6 +648,45 @@ impl Scenario {
         let f: FaultSpec = spec.parse()?;
         self.check_fault(&f).map_err(|e| format!("{spec}: {e}"))?;
         self.faults.push(f);
+        self.fault_sources.push(format!("--kill {spec}"));
+        Ok(())
+    }
+
+    /// Check every planned failure against a run under `method` of `framework.run_ticks`
+    /// ticks: a failure that would hit nobody — a target that does not exist under the method,
+    /// a tick past the run's end — is an error naming where it was given, not a silent no-op.
+    pub fn check_faults_for(&self, method: Method) -> Result<(), String> {
+        let agents = self.agent_list(method);
+        let end = self.framework.run_ticks;
+        for (k, f) in self.faults.iter().enumerate() {
+            let source = self.fault_sources.get(k).cloned().unwrap_or_else(|| format!("faults[{k}]"));
+            let problem = match *f {
+                FaultSpec::At(x) if !agents.contains(&x.target) => {
+                    let same_role: Vec<String> =
+                        agents.iter().filter(|a| a.role == x.target.role).map(|a| a.id.to_string()).collect();
+                    Some(if same_role.is_empty() {
+                        format!("there are no {}s under {method}", x.target.role)
+                    } else {
+                        format!(
+                            "there is no {} under {method} (its {}s: {})",
+                            spec_target(x.target),
+                            x.target.role,
+                            same_role.join(", ")
+                        )
+                    })
+                }
+                FaultSpec::At(x) if x.tick >= end => {
+                    Some(format!("tick {} is past the run's end (ticks 0..{}, run length {end})", x.tick, end - 1))
+                }
+                FaultSpec::RandomWorkers { to_tick, .. } if to_tick >= end => {
+                    Some(format!("tick {to_tick} is past the run's end (ticks 0..{}, run length {end})", end - 1))
+                }
+                _ => None,
+            };
+            if let Some(p) = problem {
+                return Err(format!("{source} ({f}): {p}"));
+            }
+        }
         Ok(())
     }
 
@@ -652,7 +699,11 @@ impl Scenario {
                     Role::Station => self.stations.len() as u16,
                 };
                 if x.target.id > limit {
-                    return Err(format!("there is no {}: the scenario has {limit} {}s", x.target, x.target.role));
+                    return Err(format!(
+                        "there is no {}: the scenario has {limit} {}s",
+                        spec_target(x.target),
+                        x.target.role
+                    ));
                 }
             }
             FaultSpec::RandomWorkers { count, .. } => {
@@ -1118,10 +1169,22 @@ impl Validator<'_> {
             radio,
             method,
             faults: Vec::new(),
+            fault_sources: Vec::new(),
         };
         for (field, spec) in faults_checked {
             sc.check_fault(&spec).map_err(|e| self.err(format!("{field}.target"), e))?;
+            let end = sc.framework.run_ticks;
+            let last = match spec {
+                FaultSpec::At(f) => f.tick,
+                FaultSpec::RandomWorkers { to_tick, .. } => to_tick,
+            };
+            if last >= end {
+                return Err(
+                    self.err(&field, format!("tick {last} is past the run's end (framework.run_ticks = {end})"))
+                );
+            }
             sc.faults.push(spec);
+            sc.fault_sources.push(field);
         }
         Ok(sc)
     }

@@ -78,3 +78,43 @@ fn in_process_json_is_one_object_per_run_and_deterministic() {
     assert_eq!(strip(&stdout(&a)), strip(&stdout(&b)), "same seed, same result");
     assert_ne!(lines[0]["trajectory_hash"], lines[1]["trajectory_hash"]);
 }
+
+#[test]
+fn a_kill_that_hits_nobody_is_refused_before_anything_starts() {
+    let scenario = repo("scenarios/paper/exp2-3g3b.toml");
+    for (args, why) in [
+        (&["--method", "static", "--kill", "station:1@100"][..], "there are no stations under static"),
+        (&["--method", "static", "--kill", "courier:1@100"][..], "there are no couriers under static"),
+        (&["--method", "decentralized", "--kill", "station:4@100"][..], "there is no station:4 under decentralized"),
+        (&["--kill", "robot:3@5000"][..], "tick 5000 is past the run's end"),
+        (&["--kill", "random-worker:11@100"][..], "11 workers to fail, but the scenario has 10"),
+        (&["--kill", "robot:99@100"][..], "there is no robot:99"),
+    ] {
+        let o = output(chapar().arg("run").arg(&scenario).args(args).arg("--in-process"));
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(why), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--kill"), "names the flag: {}", stderr(&o));
+    }
+    // The same checks for the multi-process runtime, before any process starts.
+    let o = output(chapar().arg("run").arg(&scenario).args(["--method", "static", "--kill", "station:1@100"]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
+fn number_flags_say_what_they_want() {
+    let scenario = repo("scenarios/paper/exp2-3g3b.toml");
+    for (flag, value, says) in [
+        ("--ticks", "-5", "`-5` is negative: give a whole number of ticks, at least 1"),
+        ("--ticks", "0", "0 ticks is too few: at least 1"),
+        ("--runs", "0", "0 runs is too few: at least 1"),
+    ] {
+        let o = output(chapar().arg("run").arg(&scenario).args([flag, value]));
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}");
+        assert!(stderr(&o).contains(says), "{flag} {value}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("tip:"), "no misleading tip: {}", stderr(&o));
+    }
+    let help = output(chapar().args(["run", "--help"]));
+    for m in ["static", "dynamic", "decentralized", "centralized"] {
+        assert!(stdout(&help).contains(m), "run --help lists {m}");
+    }
+}

@@ -174,3 +174,46 @@ fn the_sensitivity_study_varies_each_value_and_judges_the_papers_order_at_each_l
     let rx = std::fs::read_to_string(out.join("scenarios/exp2-3g3b_receive_range_0.toml")).expect("variant");
     assert_eq!(rx.matches("receive_range_m = 0.0").count(), 4, "every station: {rx}");
 }
+
+#[test]
+fn the_example_sweep_of_the_docs_runs() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("example");
+    let o = output(
+        chapar()
+            .args(["experiment"])
+            .arg(repo("scenarios/sweeps/example-sweep.toml"))
+            .args(["--runs", "1", "--ticks", "300", "--out"])
+            .arg(&out),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    // 3 variants x 2 methods, one run each, every one with robot 4 failed at the threshold.
+    assert!(stderr(&o).contains("6 of 6 runs to do"), "{}", stderr(&o));
+    let runs = std::fs::read_to_string(out.join("runs.jsonl")).expect("jsonl");
+    assert_eq!(runs.lines().count(), 6);
+    for line in runs.lines() {
+        let v: serde_json::Value = serde_json::from_str(line).expect("json");
+        assert_eq!(v["faults"][0]["target"], "worker:4", "{}", v["env"]);
+    }
+    let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary");
+    assert!(summary.contains("exp2-3g3b+long-radio") && summary.contains("exp2-3g3b+lossy"), "{summary}");
+    assert!(out.join("example-sweep.csv").is_file() && out.join("absorption.png").is_file());
+}
+
+#[test]
+fn experiments_refuse_names_they_do_not_know_and_kills_that_hit_nobody() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let o = output(chapar().args(["experiment", "papers", "--out"]).arg(dir.path().join("x")));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("paper, robustness, scale, sensitivity"), "{}", stderr(&o));
+    assert!(!dir.path().join("x").exists(), "nothing written for a typo");
+    // The robustness study fails workers at tick 250: a 200-tick run has no tick 250.
+    let o = output(
+        chapar()
+            .args(["experiment", "robustness", "--ticks", "200", "--in-process", "--out"])
+            .arg(dir.path().join("r")),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("past the run's end"), "{}", stderr(&o));
+}

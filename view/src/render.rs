@@ -225,7 +225,7 @@ pub fn draw<DB: DrawingBackend>(
         let working: u32 = snap.occupancy.iter().map(|&n| u32::from(n)).sum();
         let alive = snap.agents.iter().filter(|a| a.alive && a.role == Role::Worker).count();
         let title = format!(
-            "{} · {} · tick {} ({:.1} s) · {} working · {} workers up",
+            "{} · {} · tick {} (t = {:.1} s at its end) · {} working · {} workers up",
             scene.name,
             scene.method.name(),
             snap.tick,

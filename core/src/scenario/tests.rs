@@ -344,3 +344,36 @@ fn e7_start_cells_are_the_free_lattice_cells() {
     let sc = Scenario::from_toml(&text, "t.toml").expect("valid");
     assert_eq!(sc.start_cells(), start_cells_by_brute_force(&sc));
 }
+
+#[test]
+fn a_failure_that_would_hit_nobody_is_an_error_naming_where_it_was_given() {
+    // BASE has 10 workers, 3 couriers and station 1 (decentralized only); 1000 ticks.
+    let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
+    sc.add_fault("station:1@100").expect("station 1 exists");
+    assert_eq!(sc.check_faults_for(Method::Decentralized), Ok(()));
+    let e = sc.check_faults_for(Method::Static).expect_err("no stations in method 1");
+    assert!(e.starts_with("--kill station:1@100 (station:1@100): there are no stations under static"), "{e}");
+    let e = sc.check_faults_for(Method::Centralized).expect_err("station 1 is not the central one");
+    assert!(e.contains("there are no stations under centralized"), "{e}");
+    let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
+    sc.add_fault("courier:2@10").expect("courier 2 exists");
+    assert!(sc.check_faults_for(Method::Dynamic).expect_err("no couriers").contains("no couriers under dynamic"));
+    let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
+    sc.add_fault("robot:3@1000").expect("robot 3 exists");
+    let e = sc.check_faults_for(Method::Static).expect_err("past the end");
+    assert!(e.contains("tick 1000 is past the run's end (ticks 0..999"), "{e}");
+    let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
+    sc.add_fault("random-worker:3@900..1200").expect("a range");
+    assert!(sc.check_faults_for(Method::Static).expect_err("past the end").contains("tick 1200"));
+    // The user's own word for a worker, in every message.
+    let e = Scenario::from_toml(BASE, "base.toml").expect("valid").add_fault("robot:99@100").expect_err("no robot 99");
+    assert!(e.contains("there is no robot:99"), "{e}");
+    // In the file: the entry's place and a tick past the file's own run length.
+    let e = err(&format!("{BASE}\n[[faults]]\ntarget = \"robot:2\"\ntick = 1000\n"));
+    assert_eq!(e.field, "faults[0]");
+    assert!(e.reason.contains("past the run's end"), "{e}");
+    let file = Scenario::from_toml(&format!("{BASE}\n[[faults]]\ntarget = \"station:1\"\ntick = 5\n"), "f.toml")
+        .expect("valid: station 1 exists in some method");
+    let e = file.check_faults_for(Method::Static).expect_err("but not in method 1");
+    assert!(e.starts_with("faults[0] (station:1@5)"), "{e}");
+}
