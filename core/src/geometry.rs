@@ -245,6 +245,66 @@ mod tests {
     }
 
     #[test]
+    fn rect_centre_and_overlap_at_the_boundary() {
+        let r = Rect { min: Vec2::new(1.0, 2.0), max: Vec2::new(3.0, 6.0) };
+        assert_eq!(r.center(), Vec2::new(2.0, 4.0));
+        assert_eq!((r.size(), r.area()), (Vec2::new(2.0, 4.0), 8.0));
+        // Touching along an edge or at a corner is not overlapping (spots may touch).
+        let right = Rect { min: Vec2::new(3.0, 2.0), max: Vec2::new(4.0, 6.0) };
+        let above = Rect { min: Vec2::new(1.0, 6.0), max: Vec2::new(3.0, 7.0) };
+        let corner = Rect { min: Vec2::new(3.0, 6.0), max: Vec2::new(4.0, 7.0) };
+        for other in [right, above, corner] {
+            assert!(!r.overlaps(&other) && !other.overlaps(&r), "{other:?}");
+        }
+        let into = Rect { min: Vec2::new(2.9, 5.9), max: Vec2::new(4.0, 7.0) };
+        assert!(r.overlaps(&into) && into.overlaps(&r));
+    }
+
+    #[test]
+    fn rays_at_the_boundary() {
+        let r = Rect { min: Vec2::new(1.0, 1.0), max: Vec2::new(2.0, 2.0) };
+        // A ray running exactly along an edge touches it (the sensors see a wall they slide along).
+        assert_eq!(r.ray_hit(Vec2::new(0.0, 2.0), Vec2::x()), Some(1.0));
+        assert_eq!(r.ray_hit(Vec2::new(0.0, 1.0), Vec2::x()), Some(1.0));
+        assert_eq!(r.ray_hit(Vec2::new(0.0, 2.0 + 1e-9), Vec2::x()), None);
+        // From a point on a circle, outwards: it touches at once; a ray that passes beside a
+        // circle (approaching it first) misses.
+        let c = Vec2::new(1.0, 0.0);
+        assert_eq!(ray_circle(Vec2::new(1.25, 0.0), Vec2::x(), c, 0.25), Some(0.0));
+        assert_eq!(ray_circle(Vec2::new(0.0, 1.0), Vec2::x(), c, 0.25), None, "passes above it");
+        assert_eq!(ray_circle(Vec2::new(0.0, 0.25), Vec2::x(), c, 0.25), Some(1.0), "grazes its top");
+    }
+
+    #[test]
+    fn wrap_brings_every_angle_into_the_half_open_interval() {
+        use std::f64::consts::{PI, TAU};
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(wrap_angle(4.0), 4.0 - TAU));
+        assert!(close(wrap_angle(-4.0), -4.0 + TAU));
+        assert!(close(wrap_angle(7.0), 7.0 - TAU));
+        assert!(close(wrap_angle(-7.0), -7.0 + TAU));
+        assert!(close(wrap_angle(PI), PI), "π stays");
+        assert!(close(wrap_angle(-PI), PI), "-π becomes π");
+        assert!(close(wrap_angle(1.0), 1.0));
+    }
+
+    #[test]
+    fn a_grid_away_from_the_origin_finds_its_items() {
+        let bounds = Rect { min: Vec2::new(10.0, 20.0), max: Vec2::new(14.0, 24.0) };
+        let mut g = Grid::new(bounds, 1.0);
+        g.rebuild([(0, Vec2::new(10.5, 20.5)), (1, Vec2::new(13.5, 23.5)), (2, Vec2::new(12.1, 22.1))].into_iter());
+        let near = |p: Vec2, r: f64| {
+            let mut out = Vec::new();
+            g.for_each_near(p, r, |i| out.push(i));
+            out.sort_unstable();
+            out
+        };
+        assert_eq!(near(Vec2::new(10.4, 20.6), 0.2), vec![0]);
+        assert_eq!(near(Vec2::new(13.6, 23.4), 0.2), vec![1]);
+        assert_eq!(near(Vec2::new(12.0, 22.0), 0.3), vec![2]);
+    }
+
+    #[test]
     fn segment_blocking_edge_cases() {
         // The square [0.75, 1.25]^2.
         let r = Rect::from_center(Vec2::new(1.0, 1.0), Vec2::new(0.5, 0.5));

@@ -470,7 +470,9 @@ impl Recorder {
                         log.by_survey |= after;
                         log.successful = true;
                         log.green |= self.color[si] == Color::Green;
-                    } else if !log.successful && self.alive[a] {
+                    } else {
+                        // (For a successful worker working again these are set too, and never
+                        // read: its outcome is its success.)
                         log.worked_after = true;
                         // A place in a spot that was already full is not one found.
                         log.absorbed |= !log.returned_after && !saturating;

@@ -484,6 +484,55 @@ fn k1_the_central_station_hears_the_whole_arena_and_tells_it() {
 }
 
 #[test]
+fn a_repeated_table_is_skipped_but_still_tells_who_sent_it_and_its_claim() {
+    let spot = table_of(&[green(1.5, 1.5, 0, 0)]);
+    let two = table_of(&[green(1.5, 1.5, 0, 0), black(0.5, 0.5, 0, 0)]);
+    let worker = AgentRef { role: Role::Worker, id: 4 };
+    let station = AgentRef { role: Role::Station, id: 1 };
+    let mut last = LastHeard::default();
+    let mut mine = Table::new();
+    let mut invalid = 0;
+    let claimed = claim_from(4, &spot, 0, 33);
+    let from_station = Message { from: station, bytes: two.encode() };
+    let d = Delivery { messages: vec![claimed.clone(), from_station.clone()], inbox: vec![vec![0, 1]] };
+    let h = merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
+    assert_eq!((h.added, h.replaced, h.from_station), (2, 0, true));
+    let claim = last.claims()[0].1.expect("worker 4 says where it works");
+    assert_eq!((last.claims()[0].0, claim.since, claim.color), (worker, 33, Color::Green));
+    // The same bytes again, each sender alone: remembered (no decode), the claim still known,
+    // and only the station counts as a station.
+    assert!(last.repeat(worker, &claimed.bytes).is_some(), "remembered by digest");
+    assert!(last.repeat(station, &claimed.bytes).is_none(), "per sender");
+    let d = Delivery { messages: vec![claimed.clone()], inbox: vec![vec![0]] };
+    let h = merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
+    assert_eq!((h.added, h.replaced, h.from_station), (0, 0, false), "a repeat from a worker");
+    assert_eq!(last.claims(), &[(worker, Some(claim))]);
+    let d = Delivery { messages: vec![from_station], inbox: vec![vec![0]] };
+    assert!(
+        merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid).from_station,
+        "a repeat from a station"
+    );
+    // A newer state of a known row is a replacement, and counted as one (K1 rebroadcasts on it).
+    let newer = table_of(&[Row { deployed: 2, needed: 1, occupied: true, ..green(1.5, 1.5, 0, 50) }]);
+    let d = Delivery { messages: vec![Message { from: worker, bytes: newer.encode() }], inbox: vec![vec![0]] };
+    let h = merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
+    assert_eq!((h.added, h.replaced), (0, 1));
+    assert_eq!(invalid, 0);
+}
+
+#[test]
+fn k1_a_station_sends_at_once_when_a_known_row_gets_newer() {
+    let mut st = Station::new(1, 1000);
+    let courier = AgentRef { role: Role::Courier, id: 1 };
+    let d = delivery_of(&[(courier, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
+    assert!(st.step(&sensors(2, [1.5, 1.5]), d.source(0).inbox()).message.is_some());
+    let newer = table_of(&[Row { deployed: 1, needed: 2, occupied: true, ..green(1.5, 1.5, 0, 9) }]);
+    let d = delivery_of(&[(courier, &newer)]);
+    let sent = st.step(&sensors(3, [1.5, 1.5]), d.source(0).inbox()).message.expect("changed: broadcast");
+    assert_eq!(crate::table::decode(&sent).expect("decodes")[0].deployed, 1);
+}
+
+#[test]
 fn undecodable_payloads_are_counted_not_fatal() {
     let sc = scenario(ONE_SPOT);
     let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));

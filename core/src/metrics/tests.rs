@@ -180,6 +180,30 @@ fn x2_the_survey_rule_needs_the_next_status_to_be_working() {
 }
 
 #[test]
+fn x2_which_failures_leave_a_worker_out_of_the_unsuccessful() {
+    // One at a time, so that two miscounts cannot cancel out.
+    for (tick, unsuccessful) in [(T - 1, 2), (0, 2), (T, 3), (T + 7, 3)] {
+        let mut r = recorder();
+        feed(&mut r, &[Event::Failed { tick, agent: 0, planned: true }]);
+        assert_eq!(r.threshold_counts().1.unsuccessful, unsuccessful, "failed at tick {tick}");
+    }
+}
+
+#[test]
+fn perf_from_the_ticks_durations() {
+    let mut us = [400.0, 100.0, 300.0, 200.0, 500.0];
+    let p = Perf::from_ticks(2.0, 500, &mut us);
+    assert_eq!((p.wall_s, p.ticks_per_s), (2.0, 250.0));
+    assert_eq!((p.tick_p50_us, p.tick_p99_us), (300.0, 500.0));
+    let mut none: [f64; 0] = [];
+    let p = Perf::from_ticks(0.0, 0, &mut none);
+    assert_eq!((p.ticks_per_s, p.tick_p50_us), (0.0, 0.0));
+    let mut many: Vec<f64> = (1..=1000).map(f64::from).collect();
+    let p = Perf::from_ticks(1.0, 1000, &mut many);
+    assert_eq!((p.tick_p50_us, p.tick_p99_us), (501.0, 990.0), "nearest rank of (n - 1) x p");
+}
+
+#[test]
 fn x2_a_failure_before_the_threshold_is_not_unsuccessful_one_at_it_is() {
     let mut r = recorder();
     feed(
