@@ -247,6 +247,13 @@ mod tests {
     }
 
     #[test]
+    fn dropped_is_the_sum_of_every_kind_of_drop() {
+        let c = RadioCounters { lost: 2, occluded: 3, oversized: 5, dropped_invalid: 7, ..RadioCounters::default() };
+        assert_eq!(c.dropped(), 17);
+        assert_eq!(RadioCounters::default().dropped(), 0);
+    }
+
+    #[test]
     fn oversized_is_dropped_and_counted() {
         let mut m = medium(false, 0.0);
         let nodes = [node(1.0, 1.0), node(1.1, 1.0)];

@@ -95,6 +95,43 @@ mod tests {
     }
 
     #[test]
+    fn known_answers_from_an_independent_implementation() {
+        // SplitMix64's published first output for state 0, and xoshiro256** streams, ranges,
+        // draws and a shuffle computed by a separate implementation (Python) of the same
+        // algorithms: results must never change with a refactoring (STYLE 5).
+        let mut state = 0;
+        assert_eq!(splitmix64(&mut state), 0xE220_A839_7B1D_CDAF);
+        let mut r = Rng::stream(1, 2, 3);
+        assert_eq!(
+            [r.next_u64(), r.next_u64(), r.next_u64()],
+            [0xBF31_23C8_D5DD_E3BD, 0x773F_C06A_38FC_8A38, 0xBDCB_31F7_DEB9_EC0A]
+        );
+        let mut r = Rng::stream(1, 2, 3);
+        assert_eq!(r.unit(), 0.746843563587269);
+        assert_eq!(r.range(2.0, 5.0), 3.3974495676038345);
+        assert_eq!(r.below(10), 7);
+        let mut items: Vec<u32> = (0..8).collect();
+        r.shuffle(&mut items);
+        assert_eq!(items, vec![4, 1, 7, 5, 2, 6, 0, 3]);
+    }
+
+    #[test]
+    fn ranges_stay_in_their_bounds() {
+        let mut r = Rng::stream(4, 5, 6);
+        for _ in 0..10_000 {
+            let x = r.range(-2.0, 3.0);
+            assert!((-2.0..3.0).contains(&x), "{x}");
+            assert!(r.below(7) < 7);
+        }
+        let mut items: Vec<u32> = (0..50).collect();
+        r.shuffle(&mut items);
+        let mut sorted = items.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..50).collect::<Vec<_>>(), "a permutation");
+        assert_ne!(items, sorted, "that moved things");
+    }
+
+    #[test]
     fn unit_is_uniform_enough() {
         let mut r = Rng::stream(1, 2, 3);
         let n = 100_000;

@@ -797,3 +797,21 @@ fn w7_a_trip_is_given_up_exactly_at_its_deadline() {
     assert_ne!(w.status(), Status::Travelling);
     assert_eq!(a.abandon, Some(crate::world::Abandon::Deadline));
 }
+
+#[test]
+fn the_result_lists_workers_with_their_colour_and_outcome_and_couriers_without() {
+    let sc = scenario(&format!(
+        "{}\n[couriers]\ncount = 1\n[[stations]]\ncenter_m = [1.5, 1.5]\nrange_m = 2.2\nmethods = [\"centralized\"]\n",
+        ONE_SPOT.replace("count = 1", "count = 2\nforaging_threshold_ticks = 20")
+    ));
+    let mut sim = Simulation::new(sc, Method::Centralized);
+    sim.run(Some(30));
+    let r = sim.result();
+    let roles: Vec<(Role, u16)> = r.robots.iter().map(|x| (x.role, x.id)).collect();
+    assert_eq!(roles, vec![(Role::Worker, 1), (Role::Worker, 2), (Role::Courier, 1)], "stations are not robots");
+    assert_eq!(r.robots[0].initial_color, Some(Color::Green));
+    assert_eq!(r.robots[1].initial_color, Some(Color::Black));
+    assert!(r.robots[0].outcome.is_some() && r.robots[1].outcome.is_some());
+    assert_eq!((r.robots[2].initial_color, r.robots[2].outcome), (None, None));
+    assert!(r.robots.iter().all(|x| x.alive));
+}

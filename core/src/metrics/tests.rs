@@ -177,6 +177,22 @@ fn x2_the_survey_rule_needs_the_next_status_to_be_working() {
         T + 1,
     );
     assert_eq!(r.threshold_counts().0.successful, 0);
+    // Tick by tick, as a run feeds it: a survey under way at the end of tick T - 1 that ends in
+    // work counts as the worker's own find.
+    let mut r = recorder();
+    feed_ticks(&mut r, &[status(T - 3, 0, Status::Surveying, Some(0)), work(T + 2, 0, 0)], T + 3);
+    let (before, after) = r.threshold_counts();
+    assert_eq!((before.successful, before.surveying_at_threshold, after.unsuccessful), (1, 1, 2));
+}
+
+#[test]
+fn uncovered_spots_are_those_nobody_works_in() {
+    // Three spots with 2, 0 and 1 workers: one uncovered, all three starved (capacity 3).
+    let w = |id| AgentRef { role: Role::Worker, id };
+    let mut r = Recorder::with(T, &[w(1), w(2), w(3)], &[(3, Color::Green), (3, Color::Black), (3, Color::Green)]);
+    feed(&mut r, &[work(1, 0, 0), work(1, 1, 0), work(1, 2, 2)]);
+    let c = r.coverage(&r.spot_results());
+    assert_eq!((c.uncovered_spots_at_end, c.starved_spots_at_end), (1, 3));
 }
 
 #[test]

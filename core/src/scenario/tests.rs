@@ -153,6 +153,81 @@ fn w7_the_trip_deadline_is_factor_times_the_straight_walk_plus_the_slack() {
 }
 
 #[test]
+fn methods_are_read_by_name_and_number_and_fault_specs_print_as_written() {
+    for (i, m) in Method::ALL.iter().enumerate() {
+        assert_eq!(m.name().parse::<Method>(), Ok(*m));
+        assert_eq!((i + 1).to_string().parse::<Method>(), Ok(*m));
+        assert_eq!(m.to_string(), m.name());
+    }
+    assert!("5".parse::<Method>().is_err() && "Static".parse::<Method>().is_err());
+    for spec in ["robot:3@400", "courier:1@300", "station:2@600", "random-worker:3@200..800"] {
+        let f: FaultSpec = spec.parse().expect("a spec");
+        assert_eq!(f.to_string(), spec);
+    }
+    assert_eq!("worker:3@4".parse::<FaultSpec>().map(|f| f.to_string()), Ok("robot:3@4".to_string()));
+}
+
+#[test]
+fn random_failures_are_checked_and_drawn_over_their_whole_range() {
+    let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
+    assert!(sc.add_fault("random-worker:10@5").is_ok(), "all ten");
+    assert!(sc.add_fault("random-worker:11@5").is_err(), "eleven of ten");
+    // Two-tick ranges: both ends come up over the seeds, nothing outside them.
+    let mut seen = std::collections::BTreeSet::new();
+    for seed in 0..40 {
+        let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid").with_overrides(Some(seed), None);
+        sc.add_fault("random-worker:3@100..101").expect("spec");
+        let f = sc.planned_faults(Method::Static);
+        assert_eq!(f.len(), 3, "three distinct workers");
+        seen.extend(f.iter().map(|x| x.tick));
+    }
+    assert_eq!(seen.into_iter().collect::<Vec<_>>(), vec![100, 101]);
+}
+
+#[test]
+fn start_cells_away_from_the_origin_and_an_arena_too_narrow_for_a_robot() {
+    // The lattice follows the arena's origin: the same shapes shifted with it give the same
+    // cells shifted.
+    let robot = RobotBody {
+        radius_m: 0.037,
+        wheel_radius_m: 0.02,
+        axle_m: 0.05,
+        max_wheel_speed_rad_s: 6.0,
+        proximity_range_m: 0.06,
+    };
+    let shift = Vec2::new(1.3, 0.7);
+    let arena = Rect { min: Vec2::zeros(), max: Vec2::new(1.0, 0.8) };
+    let obstacle = Rect::from_center(Vec2::new(0.5, 0.4), Vec2::new(0.2, 0.1));
+    let spot =
+        SpotDef { id: 0, rect: Rect::from_center(Vec2::new(0.2, 0.6), Vec2::new(0.15, 0.15)), color: Color::Green };
+    let charger = Charger { center: Vec2::new(0.85, 0.15), radius_m: 0.1 };
+    let here = start_cells(&arena, &robot, &[obstacle], std::slice::from_ref(&spot), std::slice::from_ref(&charger));
+    let moved = |r: Rect| Rect { min: r.min + shift, max: r.max + shift };
+    let there = start_cells(
+        &moved(arena),
+        &robot,
+        &[moved(obstacle)],
+        &[SpotDef { rect: moved(spot.rect), ..spot.clone() }],
+        &[Charger { center: charger.center + shift, ..charger.clone() }],
+    );
+    assert!(!here.is_empty() && here.len() < 80, "{} cells", here.len());
+    let back: Vec<Vec2> = there.iter().map(|p| p - shift).collect();
+    assert_eq!(back.len(), here.len());
+    for (a, b) in here.iter().zip(&back) {
+        assert!((a - b).norm() < 1e-9, "{a} vs {b}");
+    }
+    // An arena narrower than a robot has no start cell, and is refused without a panic.
+    let narrow = Rect { min: Vec2::zeros(), max: Vec2::new(0.05, 3.0) };
+    let tiny =
+        SpotDef { id: 0, rect: Rect::from_center(Vec2::new(0.025, 1.0), Vec2::new(0.04, 0.04)), color: Color::Green };
+    assert!(start_cells(&narrow, &robot, &[], std::slice::from_ref(&tiny), &[]).is_empty());
+    let e = err(
+        "[framework]\n[arena]\nwidth_m = 0.05\nheight_m = 3.0\n[[spots]]\ncenter_m = [0.025, 1.0]\nsize_m = 0.04\ncolor = \"green\"\n[workers]\ncount = 1\n",
+    );
+    assert_eq!(e.field, "workers.count", "{e}");
+}
+
+#[test]
 fn unknown_field_is_named() {
     let e = err(&replaced("seed = 1", "seed = 1\nsede = 2"));
     assert_eq!(e.file, "bad.toml");
