@@ -140,7 +140,9 @@ impl Medium {
                     self.counters.occluded += 1;
                     continue;
                 }
-                if self.config.loss_probability > 0.0 && self.rng.chance(self.config.loss_probability) {
+                // A draw per reception in range and in sight, lossy or not (p = 0 never loses):
+                // the draws follow receiver order.
+                if self.rng.chance(self.config.loss_probability) {
                     self.counters.lost += 1;
                     continue;
                 }
