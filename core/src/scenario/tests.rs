@@ -452,3 +452,41 @@ fn a_failure_that_would_hit_nobody_is_an_error_naming_where_it_was_given() {
     let e = file.check_faults_for(Method::Static).expect_err("but not in method 1");
     assert!(e.starts_with("faults[0] (station:1@5)"), "{e}");
 }
+
+#[test]
+fn limits_of_the_arena_the_nest_and_the_swarm() {
+    // Sides up to 200 m, each checked on its own.
+    let e = err(&replaced("width_m = 3.0", "width_m = 201.0"));
+    assert_eq!(e.field, "arena", "{e}");
+    let e = err(&replaced("height_m = 3.0", "height_m = 201.0"));
+    assert_eq!(e.field, "arena", "{e}");
+    // Ten thousand couriers fit in a 200 m arena; one more is refused.
+    let big = |n: u32| {
+        format!(
+            "[framework]\n[arena]\nwidth_m = 200.0\nheight_m = 200.0\n[workers]\ncount = 1\n[couriers]\ncount = {n}\n"
+        )
+    };
+    let sc = Scenario::from_toml(&big(10_000), "big.toml").expect("at the limit");
+    assert_eq!(sc.couriers.count, 10_000);
+    assert_eq!(err(&big(10_001)).field, "couriers.count");
+    // Without a [[chargers]] entry the nest is a corner disc of 0.2 m, smaller in a small arena.
+    let small = "[framework]\n[arena]\nwidth_m = 0.6\nheight_m = 0.8\n[workers]\ncount = 1\n";
+    let sc = Scenario::from_toml(small, "small.toml").expect("valid");
+    assert_eq!(sc.chargers.len(), 1);
+    assert_eq!(
+        (sc.chargers[0].radius_m, sc.chargers[0].center),
+        (0.15, Vec2::new(0.15, 0.15)),
+        "a quarter of the width"
+    );
+    let sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
+    assert_eq!(sc.chargers[0].radius_m, 0.2);
+    // A random-worker failure in the file takes a tick range.
+    let sc = Scenario::from_toml(
+        &format!("{BASE}\n[[faults]]\ntarget = \"random-worker:2\"\ntick_range = [10, 20]\n"),
+        "f.toml",
+    )
+    .expect("valid");
+    assert_eq!(sc.faults, vec![FaultSpec::RandomWorkers { count: 2, from_tick: 10, to_tick: 20 }]);
+    let e = err(&format!("{BASE}\n[[faults]]\ntarget = \"robot:2\"\ntick_range = [10, 20]\n"));
+    assert_eq!(e.field, "faults[0]", "a range is for random workers only: {e}");
+}
