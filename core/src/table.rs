@@ -487,6 +487,40 @@ mod tests {
     }
 
     #[test]
+    fn m2_the_last_to_leave_leaves_the_spot_unoccupied_and_rows_can_be_read_back() {
+        let mut t = Table::new();
+        t.discover(row(Color::Green, 1.0, 1.0, 5));
+        assert_eq!(t.get(0), Some(&t.rows()[0]));
+        assert_eq!(t.get(1), None);
+        t.join(0, 6);
+        assert!(t.rows()[0].occupied);
+        t.leave(0, 7);
+        let r = t.rows()[0];
+        assert_eq!((r.deployed, r.needed, r.occupied), (0, 3, false));
+        assert!(MergeOutcome { added: 1, replaced: 0 }.changed() && MergeOutcome { added: 0, replaced: 1 }.changed());
+        assert!(!MergeOutcome::default().changed());
+    }
+
+    #[test]
+    fn wire_rows_must_be_finite_and_counts_plausible() {
+        let one = |f: &dyn Fn(&mut WireRow)| {
+            let mut w = WireRow::from(&row(Color::Green, 1.0, 1.0, 1));
+            f(&mut w);
+            let mut bytes = vec![WIRE_MAGIC, WIRE_VERSION, 0];
+            let config = bincode::config::standard();
+            bytes.extend(bincode::encode_to_vec(1u64, config).expect("len"));
+            bytes.extend(bincode::serde::encode_to_vec(w, config).expect("row"));
+            decode(&bytes)
+        };
+        assert!(one(&|_| {}).is_ok());
+        assert!(matches!(one(&|w| w.z_m = f32::NAN), Err(WireError::BadRow { row: 0, .. })), "z alone not finite");
+        assert!(matches!(one(&|w| w.x_m = f32::INFINITY), Err(WireError::BadRow { .. })));
+        assert!(one(&|w| w.deployed = 64).is_ok(), "up to 64 (or 4 x capacity) deployed");
+        assert!(matches!(one(&|w| w.deployed = 65), Err(WireError::BadRow { .. })));
+        assert!(matches!(one(&|w| w.needed = 4), Err(WireError::BadRow { .. })), "more needed than places");
+    }
+
+    #[test]
     fn m3_missing_rows_appended_in_sender_order_with_hop_plus_one() {
         let mut mine = Table::new();
         mine.discover(row(Color::Green, 0.5, 0.5, 1));

@@ -434,3 +434,103 @@ fn a_trip_to_a_charger_is_reached_within_its_radius_and_a_failure_ends_a_trip() 
     let ev = trip_events(&mut w);
     assert!(matches!(ev[1], Event::TripEnded { outcome: TripOutcome::Failed, .. }), "{ev:?}");
 }
+
+#[test]
+fn every_wall_is_seen_by_the_sensors_facing_it() {
+    // 3 cm from each wall in turn, facing it: the front sensors read the ray distance; away
+    // from the walls nothing is seen.
+    let sc = scenario("");
+    let (r, side) = (sc.robot.radius_m, 3.0);
+    let d = r + 0.03;
+    for (x, y, heading) in [
+        (d, 1.5, std::f64::consts::PI),
+        (side - d, 1.5, 0.0),
+        (1.5, d, -std::f64::consts::FRAC_PI_2),
+        (1.5, side - d, std::f64::consts::FRAC_PI_2),
+    ] {
+        let mut w = World::new(sc.clone(), Method::Static);
+        place(&mut w, 0, x, y, heading);
+        let mut s = Vec::new();
+        w.sense_all(&mut s);
+        let a = PROXIMITY_ANGLES_RAD[0];
+        let expected = (0.03 + r - r * a.cos()) / a.cos();
+        for k in [0usize, 7] {
+            assert!((s[0].proximity_m[k] - expected).abs() < 1e-9, "({x}, {y}) ps{k}: {}", s[0].proximity_m[k]);
+        }
+    }
+    let mut w = World::new(sc.clone(), Method::Static);
+    place(&mut w, 0, 1.5, 1.5, 0.3);
+    let mut s = Vec::new();
+    w.sense_all(&mut s);
+    assert_eq!(s[0].proximity_m, [sc.robot.proximity_range_m; 8]);
+}
+
+#[test]
+fn codes_read_back_as_written() {
+    for c in 0..=7u8 {
+        assert_eq!(Status::from_code(c).map(|s| s as u8), Some(c));
+    }
+    assert_eq!(Status::from_code(8), None);
+    for k in [TripKind::Spot, TripKind::Charger, TripKind::Station] {
+        assert_eq!(TripKind::from_code(k as u8), Some(k));
+    }
+    assert_eq!((TripKind::from_code(0), TripKind::from_code(4)), (None, None));
+    for a in [Abandon::Redirected, Abandon::Deadline] {
+        assert_eq!(Abandon::from_code(a as u8), Some(a));
+    }
+    assert_eq!((Abandon::from_code(0), Abandon::from_code(3)), (None, None));
+}
+
+#[test]
+fn an_inbox_counts_and_shows_its_messages() {
+    let from = |id| AgentRef { role: Role::Worker, id };
+    let d = Delivery {
+        messages: vec![Message { from: from(1), bytes: vec![1] }, Message { from: from(2), bytes: vec![2, 3] }],
+        inbox: vec![vec![0, 1], vec![]],
+    };
+    let (two, none) = (d.source(0), d.source(1));
+    assert_eq!((two.inbox().len(), two.inbox().is_empty()), (2, false));
+    assert_eq!((none.inbox().len(), none.inbox().is_empty()), (0, true));
+    assert_eq!((Inbox::EMPTY.len(), Inbox::EMPTY.is_empty()), (0, true));
+    let shown = format!("{:?}", two.inbox());
+    assert!(shown.contains("id: 2") && shown.contains("[2, 3]"), "{shown}");
+    assert_eq!(format!("{:?}", none.inbox()), "[]");
+}
+
+#[test]
+fn the_trajectory_mix_is_the_documented_step() {
+    // Known answers from a separate implementation (Python) of the multiply-xorshift step.
+    assert_eq!(mix(HASH_SEED, 1.0f64.to_bits()), 0x020b_92c9_f3d8_5846);
+    assert_eq!(mix(0, 1), 0x9e37_79bd_8ef1_b1de);
+    assert_eq!(mix(0x1234, 0x1234), 0);
+}
+
+#[test]
+fn a_trip_to_a_goal_outside_any_spot_is_reached_near_it_and_a_charger_is_the_one_nearest_the_goal() {
+    let sc = scenario(
+        "[[chargers]]\ncenter_m = [0.4, 0.4]\nradius_m = 0.2\n[[chargers]]\ncenter_m = [2.5, 2.5]\nradius_m = 0.2\n",
+    );
+    let mut d = Delivery::default();
+    // A goal on the bare floor: reached within SAME_GOAL_M of it.
+    let mut w = World::new(sc.clone(), Method::Static);
+    let go = trip_to(TripKind::Spot, [1.5, 1.5]);
+    place(&mut w, 0, 1.5 + 0.9 * SAME_GOAL_M, 1.5, 0.0);
+    w.step(std::slice::from_ref(&go), &mut d);
+    w.step(std::slice::from_ref(&go), &mut d);
+    w.step(&[Action::default()], &mut d);
+    assert!(matches!(trip_events(&mut w)[1], Event::TripEnded { outcome: TripOutcome::Reached, .. }));
+    let mut w = World::new(sc.clone(), Method::Static);
+    place(&mut w, 0, 1.5 + 1.1 * SAME_GOAL_M, 1.5, 0.0);
+    w.step(std::slice::from_ref(&go), &mut d);
+    w.step(std::slice::from_ref(&go), &mut d);
+    w.step(&[Action::default()], &mut d);
+    assert!(matches!(trip_events(&mut w)[1], Event::TripEnded { outcome: TripOutcome::NotReached, .. }));
+    // Home to the far charger, standing in it: reached (the near one is not the goal).
+    let mut w = World::new(sc, Method::Static);
+    let home = trip_to(TripKind::Charger, [2.5, 2.5]);
+    place(&mut w, 0, 2.45, 2.5, 0.0);
+    w.step(std::slice::from_ref(&home), &mut d);
+    w.step(std::slice::from_ref(&home), &mut d);
+    w.step(&[Action::default()], &mut d);
+    assert!(matches!(trip_events(&mut w)[1], Event::TripEnded { outcome: TripOutcome::Reached, .. }));
+}
