@@ -363,6 +363,57 @@ count = {n}
     }
 
     #[test]
+    fn a_stalled_robot_backs_away_turning_from_what_it_pressed_on_then_follows_it() {
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        let w = 0.5 * drive.cruise_rad_s;
+        let mut nav = Navigator::default();
+        // Pressed against something only its left-front rays see a little of; the GPS says it
+        // does not move while its wheels drive forward.
+        let mut prox = [0.06; 8];
+        prox[6] = 0.04;
+        let s = |tick| Sensors {
+            tick,
+            proximity_m: prox,
+            ground: None,
+            gps_m: [1.0, 1.0],
+            compass_rad: 0.0,
+            energy_ticks: 1e9,
+        };
+        let goal = [2.0, 1.0];
+        let first = nav.step(&s(0), goal, &drive);
+        assert!(first[0] > 0.0 && first[1] > 0.0, "heads for the goal: {first:?}");
+        let from = match nav.nav {
+            Some(Nav::Seek { from }) => from,
+            other => panic!("{other:?}"),
+        };
+        nav.step(&s(1), goal, &drive);
+        let backing = nav.step(&s(2), goal, &drive);
+        // Two stalled ticks: back away for BACK_TICKS ticks, turning right (away from the left).
+        assert_eq!(backing, [-w - w * -1.0, -w + w * -1.0], "backs up turning right");
+        assert!(
+            matches!(nav.nav, Some(Nav::Follow { side, from: f, .. }) if side == 1.0 && f == from),
+            "{:?}",
+            nav.nav
+        );
+        for t in 3..2 + BACK_TICKS {
+            assert_eq!(nav.step(&s(t), goal, &drive), backing, "tick {t}");
+        }
+        assert_ne!(nav.step(&s(2 + BACK_TICKS), goal, &drive), backing, "then follows the boundary");
+    }
+
+    #[test]
+    fn drive_fractions_and_turns() {
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        assert_eq!(drive.forward_at(0.5), [drive.cruise_rad_s * 0.5; 2]);
+        assert_eq!(drive.forward_at(-0.25), [drive.cruise_rad_s * -0.25; 2]);
+        assert_eq!(drive.forward(), [drive.cruise_rad_s; 2]);
+        let t = drive.turn_by(0.01);
+        assert!(t[0] < 0.0 && t[1] > 0.0 && (t[1] + t[0]).abs() < 1e-12, "on the spot, to the left: {t:?}");
+    }
+
+    #[test]
     fn bug2_goes_straight_when_nothing_is_in_the_way() {
         let took = ticks_to([0.5, 0.5], 0.0, [2.5, 0.5], 400).expect("gets there");
         // 2 m at 0.1 m/s and 0.256 s a tick is 78 ticks straight.

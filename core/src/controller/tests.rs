@@ -815,3 +815,25 @@ fn the_result_lists_workers_with_their_colour_and_outcome_and_couriers_without()
     assert_eq!((r.robots[2].initial_color, r.robots[2].outcome), (None, None));
     assert!(r.robots.iter().all(|x| x.alive));
 }
+
+#[test]
+fn c2_a_courier_hands_over_only_near_the_station_and_roams_on_once_it_heard_back() {
+    let sc = scenario(&format!(
+        "{ONE_SPOT}\n[couriers]\ncount = 1\n[[stations]]\ncenter_m = [0.5, 0.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n"
+    ));
+    let mut c = Courier::new(CourierParams::new(&sc, Method::Decentralized, 1), Rng::stream(1, 2, 3));
+    let d = delivery_of(&[(AgentRef { role: Role::Worker, id: 4 }, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
+    c.step(&sensors(2, [2.0, 0.5]), d.source(0).inbox());
+    assert!(c.heading_to_station(), "a new row: to the station");
+    // Both hear each other within 1 m (the station's range, and it hears as far as it sends):
+    // the courier hands over inside 0.8 m.
+    c.step(&sensors(3, [1.35, 0.5]), Inbox::EMPTY);
+    assert!(c.heading_to_station(), "0.85 m away: still on its way");
+    let a = c.step(&sensors(4, [1.25, 0.5]), Inbox::EMPTY);
+    assert!(!c.heading_to_station() && a.message.is_some(), "0.75 m: hands over its table");
+    // The station answers: it roams again at once, not at the end of its wait.
+    let back = delivery_of(&[(AgentRef { role: Role::Station, id: 1 }, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
+    c.step(&sensors(5, [1.25, 0.5]), back.source(0).inbox());
+    let w = c.step(&sensors(6, [1.25, 0.5]), Inbox::EMPTY).wheels_rad_s;
+    assert_ne!(w, [0.0, 0.0], "moving again");
+}

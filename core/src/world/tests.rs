@@ -534,3 +534,86 @@ fn a_trip_to_a_goal_outside_any_spot_is_reached_near_it_and_a_charger_is_the_one
     w.step(&[Action::default()], &mut d);
     assert!(matches!(trip_events(&mut w)[1], Event::TripEnded { outcome: TripOutcome::Reached, .. }));
 }
+
+#[test]
+fn distance_and_turning_are_accounted() {
+    let sc = scenario("");
+    let mut w = World::new(sc.clone(), Method::Static);
+    place(&mut w, 0, 0.5, 1.5, 0.0);
+    drive(&mut w, [4.0, 4.0], 10);
+    let straight = 4.0 * sc.robot.wheel_radius_m * 10.0 * sc.framework.control_period_s;
+    assert!((w.bodies()[0].distance_m - straight).abs() < 1e-9, "{}", w.bodies()[0].distance_m);
+    assert_eq!(w.bodies()[0].turned_rad, 0.0);
+    drive(&mut w, [-2.0, 2.0], 5);
+    let turned = 2.0 * 2.0 * sc.robot.wheel_radius_m / sc.robot.axle_m * 5.0 * sc.framework.control_period_s;
+    assert!((w.bodies()[0].turned_rad - turned).abs() < 1e-9, "{}", w.bodies()[0].turned_rad);
+    assert!((w.bodies()[0].distance_m - straight).abs() < 1e-9, "turning on the spot goes nowhere");
+}
+
+#[test]
+fn robots_are_blocked_by_robots_they_touch_not_by_robots_farther_away() {
+    let text = |gap: f64| {
+        format!(
+            "[framework]\nseed = 3\ncontrol_period_ms = 100\n[arena]\nwidth_m = 3.0\nheight_m = 3.0\n[workers]\ncount = 2\n# {gap}\n"
+        )
+    };
+    let sc = Arc::new(Scenario::from_toml(&text(0.0), "two.toml").expect("valid"));
+    let mut w = World::new(sc.clone(), Method::Static);
+    place(&mut w, 0, 1.0, 1.5, 0.0);
+    place(&mut w, 1, 1.3, 1.5, 0.0);
+    let mut d = Delivery::default();
+    let go = [Action { wheels_rad_s: [4.0, 4.0], ..Action::default() }, Action::default()];
+    w.step(&go, &mut d);
+    assert!(w.bodies()[0].pos.x > 1.005, "0.3 m from the other: free to move");
+    assert_eq!(w.counters().collisions, 0);
+    for _ in 0..40 {
+        w.step(&go, &mut d);
+    }
+    let gap = w.bodies()[1].pos.x - w.bodies()[0].pos.x;
+    assert!(gap >= 2.0 * sc.robot.radius_m - 1e-9 && gap < 2.0 * sc.robot.radius_m + 0.005, "stopped touching: {gap}");
+    assert!(w.counters().collisions > 0);
+}
+
+#[test]
+fn a_failed_robot_draws_no_energy_and_an_empty_battery_no_more() {
+    let sc = scenario("foraging_threshold_ticks = 3\nwork_ticks = 2\nreturn_ticks = 2\n");
+    let mut w = World::new(sc.clone(), Method::Static);
+    assert_eq!(w.bodies()[0].energy_ticks, 7.0);
+    drive(&mut w, [1.0, 1.0], 5);
+    assert_eq!((w.bodies()[0].energy_ticks, w.counters().energy_spent_ticks), (2.0, 5.0));
+    drive(&mut w, [1.0, 1.0], 5);
+    assert_eq!(
+        (w.bodies()[0].energy_ticks, w.counters().energy_spent_ticks),
+        (0.0, 7.0),
+        "empty: nothing more is drawn"
+    );
+    let before = w.bodies()[0].pos;
+    drive(&mut w, [4.0, 4.0], 3);
+    assert_eq!(w.bodies()[0].pos, before, "an empty battery does not drive");
+    let mut w = World::new(sc, Method::Static);
+    drive(&mut w, [1.0, 1.0], 2);
+    w.fail(0, true);
+    drive(&mut w, [1.0, 1.0], 3);
+    assert_eq!((w.bodies()[0].energy_ticks, w.counters().energy_spent_ticks), (5.0, 2.0), "failed: its battery stays");
+}
+
+#[test]
+fn a_station_over_an_obstacle_neither_moves_nor_collides() {
+    let text = "[framework]\nseed = 3\n[arena]\nwidth_m = 3.0\nheight_m = 3.0\n[[obstacles]]\ncenter_m = [1.5, 1.5]\nsize_m = [0.4, 0.4]\n[workers]\ncount = 1\n[[stations]]\ncenter_m = [1.5, 1.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n";
+    let sc = Arc::new(Scenario::from_toml(text, "st.toml").expect("valid"));
+    let mut w = World::new(sc, Method::Decentralized);
+    let mut d = Delivery::default();
+    for _ in 0..10 {
+        w.step(&[Action::default(), Action { wheels_rad_s: [3.0, 3.0], ..Action::default() }], &mut d);
+    }
+    assert_eq!(w.bodies()[1].pos, Vec2::new(1.5, 1.5), "a turret: no wheels");
+    assert_eq!(w.counters().collisions, 0);
+}
+
+#[test]
+fn planned_failures_are_listed_by_tick() {
+    let sc = scenario("[[faults]]\ntarget = \"robot:1\"\ntick = 7\n");
+    let w = World::new(sc, Method::Static);
+    assert_eq!(w.planned_at(7).collect::<Vec<_>>(), vec![0]);
+    assert!(w.planned_at(6).next().is_none() && w.planned_at(0).next().is_none());
+}
