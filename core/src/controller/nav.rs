@@ -390,7 +390,8 @@ count = {n}
         nav.step(&s(1), goal, &drive);
         let backing = nav.step(&s(2), goal, &drive);
         // Two stalled ticks: back away for BACK_TICKS ticks, turning right (away from the left).
-        assert_eq!(backing, [-w - w * -1.0, -w + w * -1.0], "backs up turning right");
+        // turn = -1: [-w - w * turn, -w + w * turn].
+        assert_eq!(backing, [0.0, -2.0 * w], "backs up turning right");
         assert!(
             matches!(nav.nav, Some(Nav::Follow { side, from: f, .. }) if side == 1.0 && f == from),
             "{:?}",
