@@ -403,6 +403,138 @@ count = {n}
         assert_ne!(nav.step(&s(2 + BACK_TICKS), goal, &drive), backing, "then follows the boundary");
     }
 
+    fn sensed(tick: u64, pos: [f64; 2], heading: f64, prox: [f64; 8]) -> Sensors {
+        Sensors { tick, proximity_m: prox, ground: None, gps_m: pos, compass_rad: heading, energy_ticks: 1e9 }
+    }
+
+    #[test]
+    fn the_boundary_is_kept_at_its_distance_on_either_side() {
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        let w = drive.cruise_rad_s;
+        let nav = Navigator::default();
+        // (prox of the side sensor, of the diagonal) → wheels, boundary on the left (+1).
+        let with = |side: f64, beside: f64, diag: f64, front: f64| {
+            let mut p = [0.06; 8];
+            let (b, d) = if side > 0.0 { (5, 6) } else { (2, 1) };
+            p[b] = beside;
+            p[d] = diag;
+            p[0] = front;
+            p[7] = front;
+            let x = nav.follow(&sensed(0, [1.0, 1.0], 0.0, p), side, &drive);
+            // Rounded: 1 - 2 x 0.35 is not exactly 0.3 in floating point.
+            x.map(|v| (v / w * 1e9).round() / 1e9)
+        };
+        let w = 1.0;
+        // In the band (0.8-1.6 x KEEP, the diagonal counted at 1/√2): straight on.
+        assert_eq!(with(1.0, KEEP_M, 0.06, 0.06), [w, w]);
+        assert_eq!(with(1.0, 0.06, KEEP_M * std::f64::consts::SQRT_2, 0.06), [w, w], "the diagonal at 45°");
+        // Too close: bend away (right for a boundary on the left), the inner wheel at 0.6.
+        assert_eq!(with(1.0, 0.7 * KEEP_M, 0.06, 0.06), [w, 0.6 * w]);
+        assert_eq!(with(-1.0, 0.7 * KEEP_M, 0.06, 0.06), [0.6 * w, w]);
+        // Too far, or lost round a corner: bend towards it, the inner wheel at 0.3.
+        assert_eq!(with(1.0, 1.7 * KEEP_M, 0.06, 0.06), [0.3 * w, w]);
+        assert_eq!(with(-1.0, 0.06, 0.06, 0.06), [w, 0.3 * w]);
+        // Blocked ahead, or the diagonal very close: turn away on the spot.
+        assert_eq!(with(1.0, KEEP_M, 0.06, 0.5 * BLOCKED_M), [w, -w]);
+        assert_eq!(with(-1.0, KEEP_M, 0.06, 0.5 * BLOCKED_M), [-w, w]);
+        assert_eq!(with(1.0, KEEP_M, 0.6 * KEEP_M, 0.06), [w, -w]);
+        // The edges of the bands.
+        assert_eq!(with(1.0, 0.8 * KEEP_M, 0.06, 0.06), [w, w], "at 0.8 x KEEP: not too close");
+        assert_eq!(with(1.0, 1.6 * KEEP_M, 0.06, 0.06), [w, w], "at 1.6 x KEEP: not too far");
+        assert_eq!(with(1.0, KEEP_M, 0.06, BLOCKED_M), [w, w], "at BLOCKED: not blocked");
+    }
+
+    #[test]
+    fn following_ends_when_the_boundary_is_gone_and_turns_round_when_it_lasts_too_long() {
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        let goal = [2.9, 2.9];
+        let start = |side: f64| {
+            let mut nav = Navigator::default();
+            nav.goal = Some(goal);
+            nav.nav = Some(Nav::Follow { side, hit_m: 5.0, from: [0.0, 0.0], since: 0, lost: 0, offset: 1.0 });
+            nav
+        };
+        // Nothing seen for LOST_TICKS ticks: still following; one more: seeking again.
+        let mut nav = start(1.0);
+        let clear = [0.06; 8];
+        for t in 1..=LOST_TICKS as u64 {
+            nav.step(&sensed(t, [1.0, 2.0 + 0.01 * t as f64], 3.0, clear), goal, &drive);
+            assert!(matches!(nav.nav, Some(Nav::Follow { .. })), "tick {t}");
+        }
+        nav.step(&sensed(LOST_TICKS as u64 + 1, [1.0, 2.3], 3.0, clear), goal, &drive);
+        assert!(matches!(nav.nav, Some(Nav::Seek { .. })), "{:?}", nav.nav);
+        // A boundary on the followed side keeps it following; one only on the other side does not.
+        for (side, k, keeps) in [
+            (1.0, 5, true),
+            (1.0, 4, true),
+            (1.0, 6, true),
+            (-1.0, 2, true),
+            (-1.0, 3, true),
+            (-1.0, 1, true),
+            (1.0, 2, false),
+            (-1.0, 5, false),
+        ] {
+            let mut nav = start(side);
+            let mut p = [0.06; 8];
+            p[k] = 0.04;
+            for t in 1..=LOST_TICKS as u64 + 1 {
+                nav.step(&sensed(t, [1.0, 2.0 + 0.01 * t as f64], 3.0, p), goal, &drive);
+            }
+            let following = matches!(nav.nav, Some(Nav::Follow { .. }));
+            assert_eq!(following, keeps, "side {side}, sensor {k}");
+        }
+        // Followed for FOLLOW_TICKS ticks: the same way round; one more: the other way.
+        let mut nav = start(1.0);
+        let mut p = [0.06; 8];
+        p[5] = KEEP_M;
+        for t in 1..=FOLLOW_TICKS {
+            nav.step(&sensed(t, [1.0, 2.0 + 0.001 * t as f64], 3.0, p), goal, &drive);
+        }
+        assert!(matches!(nav.nav, Some(Nav::Follow { side, .. }) if side == 1.0), "{:?}", nav.nav);
+        nav.step(&sensed(FOLLOW_TICKS + 1, [1.0, 2.3], 3.0, p), goal, &drive);
+        assert!(
+            matches!(nav.nav, Some(Nav::Follow { side, since, .. }) if side == -1.0 && since == FOLLOW_TICKS + 1),
+            "{:?}",
+            nav.nav
+        );
+    }
+
+    #[test]
+    fn following_leaves_where_it_crosses_the_line_nearer_the_goal() {
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        // The line from (0, 1) to the goal (3, 1); met at 2 m from the goal; boundary on the
+        // right (-1), the robot heading a little right of the goal (so the goal is to its left,
+        // away from the boundary).
+        let goal = [3.0, 1.0];
+        let follow = |offset: f64| {
+            let mut nav = Navigator::default();
+            nav.goal = Some(goal);
+            nav.nav = Some(Nav::Follow { side: -1.0, hit_m: 2.0, from: [0.0, 1.0], since: 0, lost: 0, offset });
+            nav
+        };
+        let mut right = [0.06; 8];
+        right[2] = KEEP_M;
+        // 5 cm above the line, having been above: no crossing, stays.
+        let mut nav = follow(0.06);
+        nav.step(&sensed(1, [1.5, 1.05], -0.3, right), goal, &drive);
+        assert!(matches!(nav.nav, Some(Nav::Follow { .. })), "{:?}", nav.nav);
+        // 5 cm below it, having been above: it crossed between two ticks: leaves.
+        let mut nav = follow(0.06);
+        nav.step(&sensed(1, [1.5, 0.95], -0.3, right), goal, &drive);
+        assert!(matches!(nav.nav, Some(Nav::Seek { from }) if from == [1.5, 0.95]), "{:?}", nav.nav);
+        // On the line (within ON_LINE_M) but not nearer than where it met the boundary: stays.
+        let mut nav = follow(0.01);
+        nav.step(&sensed(1, [0.99, 1.01], 0.0, right), goal, &drive);
+        assert!(matches!(nav.nav, Some(Nav::Follow { .. })), "{:?}", nav.nav);
+        // On the line and nearer: leaves.
+        let mut nav = follow(0.01);
+        nav.step(&sensed(1, [1.5, 1.01], -0.1, right), goal, &drive);
+        assert!(matches!(nav.nav, Some(Nav::Seek { .. })), "{:?}", nav.nav);
+    }
+
     #[test]
     fn drive_fractions_and_turns() {
         let sc = walled(1);

@@ -837,3 +837,99 @@ fn c2_a_courier_hands_over_only_near_the_station_and_roams_on_once_it_heard_back
     let w = c.step(&sensors(6, [1.25, 0.5]), Inbox::EMPTY).wheels_rad_s;
     assert_ne!(w, [0.0, 0.0], "moving again");
 }
+
+#[test]
+fn w7_the_retry_wait_lasts_exactly_its_ticks_and_a_spot_given_up_is_not_chosen_again() {
+    // One far spot and one near; the trip to the near one times out at once (factor and slack
+    // tiny), so the near one is given up though it still needs robots.
+    let text = format!(
+        "{TWO_SPOTS}\n[method]\ntrip_deadline_factor = 0.01\ntrip_deadline_slack_s = 0.0\nretry_wait_ticks = 7\n"
+    );
+    let sc = scenario(&text);
+    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    w.table = table_of(&[green(1.5, 1.5, 0, 0), green(2.5, 1.5, 0, 0)]);
+    let pos = [0.5, 1.5];
+    for t in 0..3 {
+        w.step(&sensors(t, pos), Inbox::EMPTY);
+    }
+    assert_eq!(w.target(), Some(0), "the near one first");
+    let gave_up_at = (3..10)
+        .find(|&t| {
+            w.step(&sensors(t, pos), Inbox::EMPTY);
+            w.target().is_none()
+        })
+        .expect("its deadline passes");
+    // Waits 7 ticks walking at random, then decides again: for the other spot.
+    for t in gave_up_at + 1..gave_up_at + 7 {
+        w.step(&sensors(t, pos), Inbox::EMPTY);
+        assert_eq!((w.status(), w.target()), (Status::Foraging, None), "tick {t}: waiting");
+    }
+    w.step(&sensors(gave_up_at + 7, pos), Inbox::EMPTY);
+    assert_eq!(w.target(), Some(1), "the given-up spot is not chosen again");
+}
+
+#[test]
+fn a_worker_that_joins_at_the_edge_of_a_spot_settles_towards_its_centre_then_stays() {
+    let sc = scenario(ONE_SPOT);
+    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    w.table = table_of(&[green(1.5, 1.5, 0, 0)]);
+    let drive = worker_params(&sc, Method::Static).drive;
+    let at =
+        |tick, x: f64, heading| Sensors { ground: Some(Color::Green), compass_rad: heading, ..sensors(tick, [x, 1.5]) };
+    w.step(&at(0, 1.38, 0.0), Inbox::EMPTY);
+    assert_eq!(w.status(), Status::Working);
+    // Facing the centre, 12 cm from it: half speed ahead. Facing away: a turn on the spot.
+    assert_eq!(w.step(&at(1, 1.38, 0.0), Inbox::EMPTY).wheels_rad_s, drive.forward_at(0.5));
+    let turn = w.step(&at(2, 1.38, std::f64::consts::PI), Inbox::EMPTY).wheels_rad_s;
+    assert!(turn[0] * turn[1] < 0.0, "turns on the spot: {turn:?}");
+    // Within 4 cm of the centre it stays; and whatever its place, it stops settling after 12 ticks.
+    assert_eq!(w.step(&at(3, 1.47, 0.0), Inbox::EMPTY).wheels_rad_s, [0.0; 2]);
+    assert_eq!(w.step(&at(4, 1.38, 0.0), Inbox::EMPTY).wheels_rad_s, drive.forward_at(0.5));
+    assert_eq!(w.step(&at(12, 1.38, 0.0), Inbox::EMPTY).wheels_rad_s, [0.0; 2], "settled for good");
+    // Off the spot's colour (pushed out), it does not drive back in blind.
+    let off = Sensors { ground: None, ..at(5, 1.38, 0.0) };
+    let mut w2 = w.clone();
+    assert_eq!(w2.step(&off, Inbox::EMPTY).wheels_rad_s, [0.0; 2]);
+}
+
+#[test]
+fn m2_entering_a_new_spot_starts_measuring_it_at_once_and_a_failed_survey_on_the_way_stops_a_tick() {
+    let sc = scenario(ONE_SPOT);
+    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    // Heading north onto an unknown spot: the survey turns east first, this very tick.
+    let on = Sensors { ground: Some(Color::Green), compass_rad: 1.5, ..sensors(0, [1.5, 1.5]) };
+    let a = w.step(&on, Inbox::EMPTY);
+    assert_eq!(w.status(), Status::Surveying);
+    assert!(a.wheels_rad_s[0] > 0.0 && a.wheels_rad_s[1] < 0.0, "turning right, to the east: {:?}", a.wheels_rad_s);
+    // On its way to a far spot, a worker enters an unknown one (W6 would take it) whose
+    // measurement fails (blocked ahead): it stops for that tick and goes on to the far one.
+    let mut w = travelling_worker(&[green(2.5, 1.5, 0, 0)]);
+    let mut prox = [0.06; 8];
+    prox[0] = 0.01;
+    let blocked = |t| Sensors { ground: Some(Color::Green), proximity_m: prox, ..sensors(t, [1.5, 1.5]) };
+    w.step(&blocked(3), Inbox::EMPTY);
+    assert_eq!((w.status(), w.target()), (Status::Surveying, None));
+    let mut resumed = None;
+    for t in 4..12 {
+        let wheels = w.step(&blocked(t), Inbox::EMPTY).wheels_rad_s;
+        if w.status() == Status::Travelling {
+            resumed = Some(wheels);
+            break;
+        }
+    }
+    assert_eq!((resumed, w.target()), (Some([0.0; 2]), Some(0)), "stops that tick, then on to the far spot");
+}
+
+#[test]
+fn m2_a_survey_blocked_ahead_gives_up_at_its_fourth_blocked_tick() {
+    let sc = scenario(ONE_SPOT);
+    let drive = worker_params(&sc, Method::Static).drive;
+    let mut survey = super::survey::Survey::start(Color::Green, 0, 150);
+    let mut prox = [0.06; 8];
+    prox[0] = 0.01;
+    let s = |tick| Sensors { ground: Some(Color::Green), proximity_m: prox, ..sensors(tick, [1.5, 1.5]) };
+    for t in 0..3 {
+        assert_eq!(survey.step(&s(t), &drive), super::survey::SurveyStep::Drive([0.0; 2]), "tick {t}: waits");
+    }
+    assert_eq!(survey.step(&s(3), &drive), super::survey::SurveyStep::Failed);
+}

@@ -117,6 +117,44 @@ mod tests {
     }
 
     #[test]
+    fn w2_legs_and_turns_last_their_ticks_at_the_cruise_speed() {
+        let w = 4.0;
+        let mut walk = RandomWalk::new(w);
+        let mut rng = Rng::stream(5, 0, 0);
+        // Every tick's wheels: straight at cruise, or turning on the spot at cruise.
+        let wheels: Vec<[f64; 2]> = (0..3000).map(|t| walk.step(&sensors(t, [0.06; 8]), &mut rng)).collect();
+        let mut runs: Vec<(bool, usize)> = Vec::new();
+        for x in &wheels {
+            assert!(*x == [w, w] || *x == [-w, w] || *x == [w, -w], "{x:?}");
+            let straight = x[0] == x[1];
+            match runs.last_mut() {
+                Some((s, n)) if *s == straight => *n += 1,
+                _ => runs.push((straight, 1)),
+            }
+        }
+        // Legs of 6..=30 ticks, turns of 1..=4 (the first leg may be cut by the start).
+        let legs: Vec<usize> = runs.iter().skip(1).filter(|r| r.0).map(|r| r.1).collect();
+        let turns: Vec<usize> = runs.iter().skip(1).filter(|r| !r.0).map(|r| r.1).collect();
+        assert!(legs.iter().all(|&n| (6..=31).contains(&n)), "{legs:?}");
+        assert!(turns.iter().all(|&n| (1..=4).contains(&n)), "{turns:?}");
+        assert!(legs.iter().any(|&n| n >= 28) && legs.iter().any(|&n| n <= 8), "the whole range of legs");
+        // After an avoidance, a fresh leg of 6-30 ticks.
+        let mut prox = [0.06; 8];
+        prox[0] = 0.01;
+        walk.step(&sensors(5000, prox), &mut rng);
+        let after: Vec<[f64; 2]> = (5001..5040).map(|t| walk.step(&sensors(t, [0.06; 8]), &mut rng)).collect();
+        let leg = after.iter().take_while(|x| x[0] == x[1]).count();
+        assert!((6..=30).contains(&leg), "a leg of {leg} ticks after avoiding");
+    }
+
+    #[test]
+    fn between_draws_its_whole_inclusive_range() {
+        let mut rng = Rng::stream(9, 9, 9);
+        let draws: std::collections::BTreeSet<u64> = (0..2000).map(|_| between(&mut rng, (6, 9))).collect();
+        assert_eq!(draws.into_iter().collect::<Vec<_>>(), vec![6, 7, 8, 9]);
+    }
+
+    #[test]
     fn w2_walks_straight_and_turns_at_random() {
         let mut walk = RandomWalk::new(4.0);
         let mut rng = Rng::stream(2, 0, 0);
