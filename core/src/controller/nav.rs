@@ -450,11 +450,10 @@ count = {n}
         let sc = walled(1);
         let drive = drive_of(&sc);
         let goal = [2.9, 2.9];
-        let start = |side: f64| {
-            let mut nav = Navigator::default();
-            nav.goal = Some(goal);
-            nav.nav = Some(Nav::Follow { side, hit_m: 5.0, from: [0.0, 0.0], since: 0, lost: 0, offset: 1.0 });
-            nav
+        let start = |side: f64| Navigator {
+            goal: Some(goal),
+            nav: Some(Nav::Follow { side, hit_m: 5.0, from: [0.0, 0.0], since: 0, lost: 0, offset: 1.0 }),
+            ..Navigator::default()
         };
         // Nothing seen for LOST_TICKS ticks: still following; one more: seeking again.
         let mut nav = start(1.0);
@@ -509,11 +508,10 @@ count = {n}
         // right (-1), the robot heading a little right of the goal (so the goal is to its left,
         // away from the boundary).
         let goal = [3.0, 1.0];
-        let follow = |offset: f64| {
-            let mut nav = Navigator::default();
-            nav.goal = Some(goal);
-            nav.nav = Some(Nav::Follow { side: -1.0, hit_m: 2.0, from: [0.0, 1.0], since: 0, lost: 0, offset });
-            nav
+        let follow = |offset: f64| Navigator {
+            goal: Some(goal),
+            nav: Some(Nav::Follow { side: -1.0, hit_m: 2.0, from: [0.0, 1.0], since: 0, lost: 0, offset }),
+            ..Navigator::default()
         };
         let mut right = [0.06; 8];
         right[2] = KEEP_M;
