@@ -451,6 +451,42 @@ mod tests {
     }
 
     #[test]
+    fn frame_is_exactly_its_records_and_roles_survive() {
+        // Encoded length, counted by hand: the header, one record per agent, one u32 per inbox
+        // entry, one record per message and the payload bytes; nothing more.
+        let s: Vec<Sensors> = (0..2).map(sensors).collect();
+        let alive = [true, true];
+        let delivery = Delivery {
+            messages: vec![
+                Message { from: AgentRef { role: Role::Courier, id: 4 }, bytes: b"hello".to_vec() },
+                Message { from: AgentRef { role: Role::Station, id: 2 }, bytes: b"xyz".to_vec() },
+                Message { from: AgentRef { role: Role::Worker, id: 0 }, bytes: Vec::new() },
+            ],
+            inbox: vec![vec![0, 1, 2], vec![1]],
+        };
+        let parts = FrameParts { tick: 3, over: true, sensors: &s, alive: &alive, delivery: &delivery };
+        assert!(!parts.is_empty());
+        assert_eq!(parts.len(), HEADER + 2 * AGENT_REC + 4 * 4 + 3 * MSG_REC + 8);
+        assert_eq!(parts.len(), 32 + 240 + 16 + 36 + 8);
+        let mut buf = vec![0u8; parts.len()];
+        parts.write(&mut buf);
+        let v = FrameView::parse(&buf).expect("parses");
+        assert!(v.over);
+        let inbox = v.inbox(0).expect("inbox");
+        let got: Vec<AgentRef> = Inbox::new(&inbox).iter().map(|m| m.from).collect();
+        assert_eq!(
+            got,
+            [(Role::Courier, 4), (Role::Station, 2), (Role::Worker, 0)].map(|(role, id)| AgentRef { role, id })
+        );
+    }
+
+    #[test]
+    fn hello_and_bye_are_different_ticks_no_run_reaches() {
+        assert_ne!(HELLO_TICK, BYE_TICK);
+        assert!(BYE_TICK > u64::from(u32::MAX));
+    }
+
+    #[test]
     fn frame_parse_rejects_garbage_without_panicking() {
         assert!(FrameView::parse(&[]).is_err());
         assert!(FrameView::parse(&[0u8; 64]).is_err());
