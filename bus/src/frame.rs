@@ -495,6 +495,10 @@ mod tests {
         put_u16(&mut buf, 4, FRAME_VERSION);
         put_u32(&mut buf, 16, 1_000_000);
         assert!(FrameView::parse(&buf).is_err(), "claims more agents than bytes");
+        put_u32(&mut buf, 16, 0);
+        assert!(FrameView::parse(&buf).is_ok(), "an empty frame");
+        put_u16(&mut buf, 4, FRAME_VERSION + 1);
+        assert_eq!(FrameView::parse(&buf).err(), Some(WireError::Magic), "right magic, another version");
     }
 
     #[test]

@@ -258,6 +258,11 @@ mod tests {
         }
         let into = Rect { min: Vec2::new(2.9, 5.9), max: Vec2::new(4.0, 7.0) };
         assert!(r.overlaps(&into) && into.overlaps(&r));
+        // A disc touching the rectangle is clear of it (start cells exactly `clearance` away
+        // are allowed); a hair closer overlaps.
+        assert!(!r.overlaps_disc(Vec2::new(3.5, 4.0), 0.5));
+        assert!(!r.overlaps_disc(Vec2::new(2.0, 1.75), 0.25));
+        assert!(r.overlaps_disc(Vec2::new(3.5, 4.0), 0.5 + 1e-9));
     }
 
     #[test]
