@@ -499,6 +499,14 @@ mod tests {
         assert!(FrameView::parse(&buf).is_ok(), "an empty frame");
         put_u16(&mut buf, 4, FRAME_VERSION + 1);
         assert_eq!(FrameView::parse(&buf).err(), Some(WireError::Magic), "right magic, another version");
+        // Ten inbox entries need forty bytes past the header; twenty are not enough.
+        let mut buf = vec![0u8; HEADER + 20];
+        put_u32(&mut buf, 0, FRAME_MAGIC);
+        put_u16(&mut buf, 4, FRAME_VERSION);
+        put_u32(&mut buf, 24, 10);
+        assert_eq!(FrameView::parse(&buf).err(), Some(WireError::Short(HEADER + 20)));
+        put_u32(&mut buf, 24, 5);
+        assert!(FrameView::parse(&buf).is_ok(), "five entries fit");
     }
 
     #[test]
