@@ -339,11 +339,6 @@ pub fn read_action(buf: &[u8]) -> Result<(u64, Action), WireError> {
     Ok((tick, a))
 }
 
-/// The tick an encoded action is for, if it is long enough to say.
-pub fn action_tick(buf: &[u8]) -> Option<u64> {
-    get_u64(buf, 0).ok()
-}
-
 /// [`read_action`] into `out`, reusing buffers: the payload goes into the message buffer `out`
 /// held, or into `spare`; an action without a message leaves its old buffer in `spare`. The
 /// world decodes each agent's answer this way, so a steady-state tick copies without
