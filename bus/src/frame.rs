@@ -502,6 +502,12 @@ mod tests {
         assert_eq!(FrameView::parse(&buf).err(), Some(WireError::Short(HEADER + 20)));
         put_u32(&mut buf, 24, 5);
         assert!(FrameView::parse(&buf).is_ok(), "five entries fit");
+        // Two message records need twenty-four bytes; one fits in twenty.
+        put_u32(&mut buf, 24, 0);
+        put_u32(&mut buf, 20, 2);
+        assert_eq!(FrameView::parse(&buf).err(), Some(WireError::Short(HEADER + 20)));
+        put_u32(&mut buf, 20, 1);
+        assert!(FrameView::parse(&buf).is_ok(), "one message record fits");
     }
 
     #[test]
