@@ -367,6 +367,37 @@ mod tests {
     }
 
     #[test]
+    fn the_numbers_shown_are_the_measured_ones() {
+        // Worked out by hand from `as_the_paper_says`, where each run's noise is the same in
+        // every environment and method, so that it cancels in every difference.
+        let c = claims(&as_the_paper_says());
+        let numbers = |start: &str| c.iter().find(|x| x.text.starts_with(start)).map(|x| x.numbers.clone()).unwrap();
+        // Successful: dynamic - static = 0.9 k in environment k.
+        assert!(numbers("The gap grows").ends_with("+0.90 (95 % CI +0.90 to +0.90, n = 5)"), "{}", numbers("The gap"));
+        // Green found: 0.3 g and 0.6 g for g green spots.
+        assert!(
+            numbers("Method 2's curve of green")
+                .starts_with("slope per extra green spot: dynamic 0.600, static 0.300; dynamic - static = +0.30")
+        );
+        // Deployed: dynamic 2 + 1.5 k (slope 1.5, a line); static 2 + 1.5 sqrt(k), whose last
+        // step minus its first is 1.5 (sqrt 3 - sqrt 2 - 1) = -1.02.
+        let rise = numbers("Method 2's curve rises");
+        assert!(rise.starts_with("dynamic slope +1.50 (95 % CI +1.50 to +1.50, n = 5) with R² 1.00"), "{rise}");
+        assert!(rise.ends_with("static last step - first step -1.02 (95 % CI -1.02 to -1.02, n = 5)"), "{rise}");
+        // Means over the environments: 2 + 1.5 x 1.5 = 4.25 and 2 + 1.5 x 1.0365 = 3.555.
+        assert!(
+            numbers("Method 2 has more robots").ends_with("dynamic - static = +0.70 (95 % CI +0.70 to +0.70, n = 5)")
+        );
+        assert!(
+            numbers("Method 4 has the highest")
+                .starts_with("static 76.0 %, dynamic 76.0 %, decentralized 87.0 %, centralized 99.7 %")
+        );
+        assert!(numbers("Method 4 (centralized) absorbs").ends_with("lowest run 99.0 %"));
+        let rules = rules();
+        assert!(rules.contains("±0.5 robots or ±5 percentage points"), "{rules}");
+    }
+
+    #[test]
     fn claims_fail_on_numbers_that_contradict_them() {
         let mut n = as_the_paper_says();
         // Method 3 comes first, clearly; method 4 falls to 90; method 1 absorbs 84.
