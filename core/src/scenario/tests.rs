@@ -440,6 +440,11 @@ fn a_failure_that_would_hit_nobody_is_an_error_naming_where_it_was_given() {
     let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
     sc.add_fault("random-worker:3@900..1200").expect("a range");
     assert!(sc.check_faults_for(Method::Static).expect_err("past the end").contains("tick 1200"));
+    // A range that ends on the run's last tick hits workers, and so does a kill there.
+    let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
+    sc.add_fault("random-worker:3@900..999").expect("a range");
+    sc.add_fault("robot:3@999").expect("robot 3 exists");
+    assert_eq!(sc.check_faults_for(Method::Static), Ok(()));
     // The user's own word for a worker, in every message.
     let e = Scenario::from_toml(BASE, "base.toml").expect("valid").add_fault("robot:99@100").expect_err("no robot 99");
     assert!(e.contains("there is no robot:99"), "{e}");
