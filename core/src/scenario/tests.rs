@@ -182,6 +182,14 @@ fn random_failures_are_checked_and_drawn_over_their_whole_range() {
         seen.extend(f.iter().map(|x| x.tick));
     }
     assert_eq!(seen.into_iter().collect::<Vec<_>>(), vec![100, 101]);
+    // A wide range: ten draws over 900 ticks stay inside it and reach past its middle (a draw
+    // over only its first few ticks would not).
+    let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
+    sc.add_fault("random-worker:10@100..999").expect("spec");
+    let ticks: Vec<u64> = sc.planned_faults(Method::Static).iter().map(|x| x.tick).collect();
+    assert_eq!(ticks.len(), 10);
+    assert!(ticks.iter().all(|t| (100..=999).contains(t)), "{ticks:?}");
+    assert!(ticks.iter().any(|&t| t > 550), "{ticks:?}");
 }
 
 #[test]
@@ -314,6 +322,20 @@ fn stations_only_in_chapar_methods() {
 fn worker_faster_than_the_motors_is_refused() {
     let e = err(&replaced("count = 10", "count = 10\nspeed_mps = 0.5"));
     assert_eq!(e.field, "workers.speed_mps");
+    // Exactly the top speed (max_wheel_speed_rad_s x wheel_radius_m) is allowed.
+    let top = 6.28 * 0.0205;
+    let text = replaced("count = 10", &format!("count = 10\nspeed_mps = {top}"))
+        .replace("[workers]", "[robot]\nmax_wheel_speed_rad_s = 6.28\nwheel_radius_m = 0.0205\n[workers]");
+    assert!(Scenario::from_toml(&text, "t.toml").is_ok(), "{top} m/s");
+}
+
+#[test]
+fn a_radio_payload_limit_over_a_mebibyte_is_refused() {
+    let with = |n: u64| Scenario::from_toml(&format!("{BASE}max_payload_bytes = {n}\n"), "t.toml");
+    assert!(with(1 << 20).is_ok());
+    for n in [(1 << 20) + 1, 1 << 22] {
+        assert_eq!(with(n).expect_err("too big").field, "radio.max_payload_bytes", "{n}");
+    }
 }
 
 #[test]

@@ -536,6 +536,30 @@ fn a_trip_to_a_goal_outside_any_spot_is_reached_near_it_and_a_charger_is_the_one
 }
 
 #[test]
+fn a_trip_to_a_station_is_judged_at_the_station_nearest_its_goal() {
+    let sc = scenario(
+        "[couriers]\ncount = 0\n[[stations]]\ncenter_m = [0.5, 0.5]\nrange_m = 0.3\nmethods = [\"decentralized\"]\n[[stations]]\ncenter_m = [2.5, 2.5]\nrange_m = 0.3\nmethods = [\"decentralized\"]\n",
+    );
+    let mut d = Delivery::default();
+    let to_far = trip_to(TripKind::Station, [2.5, 2.5]);
+    // In the far station's range: reached. In the near one's only: not (it is not the goal).
+    for (x, reached) in [(2.4, true), (0.6, false)] {
+        let mut w = World::new(sc.clone(), Method::Decentralized);
+        let mut go = vec![Action::default(); w.agents().len()];
+        go[0] = to_far.clone();
+        place(&mut w, 0, x, x, 0.0);
+        w.step(&go, &mut d);
+        w.step(&go, &mut d);
+        w.step(&vec![Action::default(); go.len()], &mut d);
+        let outcome = if reached { TripOutcome::Reached } else { TripOutcome::NotReached };
+        assert!(
+            matches!(trip_events(&mut w)[1], Event::TripEnded { outcome: o, .. } if o == outcome),
+            "at ({x}, {x}): expected {outcome:?}"
+        );
+    }
+}
+
+#[test]
 fn distance_and_turning_are_accounted() {
     let sc = scenario("");
     let mut w = World::new(sc.clone(), Method::Static);
