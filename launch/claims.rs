@@ -371,7 +371,9 @@ mod tests {
         // Worked out by hand from `as_the_paper_says`, where each run's noise is the same in
         // every environment and method, so that it cancels in every difference.
         let c = claims(&as_the_paper_says());
-        let numbers = |start: &str| c.iter().find(|x| x.text.starts_with(start)).map(|x| x.numbers.clone()).unwrap();
+        let numbers = |start: &str| {
+            c.iter().find(|x| x.text.starts_with(start)).map(|x| x.numbers.clone()).expect("a claim of that text")
+        };
         // Successful: dynamic - static = 0.9 k in environment k.
         assert!(numbers("The gap grows").ends_with("+0.90 (95 % CI +0.90 to +0.90, n = 5)"), "{}", numbers("The gap"));
         // Green found: 0.3 g and 0.6 g for g green spots.

@@ -443,6 +443,7 @@ count = {n}
         assert_eq!(with(1.0, 0.8 * KEEP_M, 0.06, 0.06), [w, w], "at 0.8 x KEEP: not too close");
         assert_eq!(with(1.0, 1.6 * KEEP_M, 0.06, 0.06), [w, w], "at 1.6 x KEEP: not too far");
         assert_eq!(with(1.0, KEEP_M, 0.06, BLOCKED_M), [w, w], "at BLOCKED: not blocked");
+        assert_ne!(with(1.0, KEEP_M, 0.7 * KEEP_M, 0.06), [w, -w], "the diagonal at 0.7 x KEEP: not blocked");
     }
 
     #[test]

@@ -323,9 +323,9 @@ fn worker_faster_than_the_motors_is_refused() {
     let e = err(&replaced("count = 10", "count = 10\nspeed_mps = 0.5"));
     assert_eq!(e.field, "workers.speed_mps");
     // Exactly the top speed (max_wheel_speed_rad_s x wheel_radius_m) is allowed.
-    let top = 6.28 * 0.0205;
+    let top = 6.1 * 0.0205;
     let text = replaced("count = 10", &format!("count = 10\nspeed_mps = {top}"))
-        .replace("[workers]", "[robot]\nmax_wheel_speed_rad_s = 6.28\nwheel_radius_m = 0.0205\n[workers]");
+        .replace("[workers]", "[robot]\nmax_wheel_speed_rad_s = 6.1\nwheel_radius_m = 0.0205\n[workers]");
     assert!(Scenario::from_toml(&text, "t.toml").is_ok(), "{top} m/s");
 }
 
