@@ -262,6 +262,9 @@ mod tests {
         assert!(heard(&mut m, &nodes, &[Offer { from: 0, range_m: 0.5, len: 101 }], &[]).is_empty());
         assert_eq!(m.counters.oversized, 1);
         assert_eq!(m.counters.dropped(), 1);
+        // Exactly the limit is not over it.
+        assert_eq!(heard(&mut m, &nodes, &[Offer { from: 0, range_m: 0.5, len: 100 }], &[]), vec![(0, 1)]);
+        assert_eq!(m.counters.oversized, 1);
     }
 
     #[test]

@@ -417,6 +417,23 @@ mod tests {
     }
 
     #[test]
+    fn m2_a_count_is_raised_with_the_time_now_and_never_lowered_or_refreshed() {
+        let mut t = Table::new();
+        t.discover(row(Color::Green, 1.0, 1.0, 5));
+        t.count_at_least(0, 2, 9);
+        let r = t.rows()[0];
+        assert_eq!((r.deployed, r.needed, r.time, r.occupied), (2, 1, 9, true));
+        // The same count, or a smaller one, later: nothing changes, not even the time (a row
+        // whose time moved would win merges it should not).
+        t.count_at_least(0, 2, 20);
+        t.count_at_least(0, 1, 21);
+        assert_eq!(t.rows()[0], r);
+        // Out of the table: nothing happens.
+        t.count_at_least(7, 3, 22);
+        assert_eq!(t.rows(), &[r]);
+    }
+
+    #[test]
     fn the_streamed_encoding_is_the_bincode_sequence_and_buffers_are_reused() {
         let mut t = Table::new();
         for k in 0..40u32 {

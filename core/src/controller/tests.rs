@@ -839,6 +839,26 @@ fn c2_a_courier_hands_over_only_near_the_station_and_roams_on_once_it_heard_back
 }
 
 #[test]
+fn c2_a_courier_not_answered_waits_at_the_station_for_its_ticks_then_roams() {
+    let sc = scenario(&format!(
+        "{ONE_SPOT}\n[couriers]\ncount = 1\n[[stations]]\ncenter_m = [0.5, 0.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n"
+    ));
+    let mut c = Courier::new(CourierParams::new(&sc, Method::Decentralized, 1), Rng::stream(1, 2, 3));
+    let d = delivery_of(&[(AgentRef { role: Role::Worker, id: 4 }, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
+    assert_eq!(c.step(&sensors(2, [2.0, 0.5]), d.source(0).inbox()).status, Status::Relaying);
+    let a = c.step(&sensors(4, [1.25, 0.5]), Inbox::EMPTY);
+    assert!(a.message.is_some(), "hands over at tick 4");
+    // No answer: it stays (8 ticks), relaying, and roams on at tick 4 + 8.
+    for t in 5..12 {
+        let a = c.step(&sensors(t, [1.25, 0.5]), Inbox::EMPTY);
+        assert_eq!((a.wheels_rad_s, a.status), ([0.0, 0.0], Status::Relaying), "tick {t}: waiting");
+    }
+    c.step(&sensors(12, [1.25, 0.5]), Inbox::EMPTY);
+    let a = c.step(&sensors(13, [1.25, 0.5]), Inbox::EMPTY);
+    assert_ne!(a.wheels_rad_s, [0.0, 0.0], "roaming again after the wait");
+}
+
+#[test]
 fn w7_the_retry_wait_lasts_exactly_its_ticks_and_a_spot_given_up_is_not_chosen_again() {
     // One far spot and one near; the trip to the near one times out at once (factor and slack
     // tiny), so the near one is given up though it still needs robots.

@@ -319,6 +319,15 @@ fn stations_only_in_chapar_methods() {
 }
 
 #[test]
+fn an_agent_is_in_the_scenario_when_its_role_has_that_many() {
+    // BASE: 10 workers, 3 couriers, station 1.
+    let sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
+    let a = |role, id| sc.has_agent(AgentRef { role, id });
+    assert!(a(Role::Worker, 1) && a(Role::Worker, 10) && a(Role::Courier, 3) && a(Role::Station, 1));
+    assert!(!a(Role::Worker, 0) && !a(Role::Worker, 11) && !a(Role::Courier, 4) && !a(Role::Station, 2));
+}
+
+#[test]
 fn worker_faster_than_the_motors_is_refused() {
     let e = err(&replaced("count = 10", "count = 10\nspeed_mps = 0.5"));
     assert_eq!(e.field, "workers.speed_mps");

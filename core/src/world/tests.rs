@@ -76,7 +76,9 @@ fn a_wall_stops_a_robot_without_overlap() {
     place(&mut w, 0, 2.8, 1.5, 0.0);
     drive(&mut w, [6.0, 6.0], 50);
     let x = w.bodies()[0].pos.x;
-    assert!(x <= 3.0 - sc.robot.radius_m + 1e-12 && x > 3.0 - sc.robot.radius_m - 0.002, "x = {x}");
+    // It ends touching the wall: the last step is cut short where it would overlap (bisected
+    // to a few micrometres), not dropped.
+    assert!(x <= 3.0 - sc.robot.radius_m + 1e-12 && x > 3.0 - sc.robot.radius_m - 1e-5, "x = {x}");
     assert!(w.counters().collisions > 0);
 }
 
