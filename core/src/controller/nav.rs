@@ -558,5 +558,8 @@ count = {n}
         assert!((line_offset([1.0, -0.5], [0.0, 0.0], [2.0, 0.0]) + 0.5).abs() < 1e-12);
         assert!(line_offset([5.0, 0.0], [0.0, 0.0], [2.0, 0.0]).abs() < 1e-12, "the line, not the segment");
         assert!((line_offset([1.0, 1.0], [2.0, 2.0], [2.0, 2.0]) - 2f64.sqrt()).abs() < 1e-12);
+        // A slanted line, 5 m long (3, 4): 3 m to its left, 5 m to its right.
+        assert!((line_offset([0.0, 5.0], [0.0, 0.0], [3.0, 4.0]) - 3.0).abs() < 1e-12);
+        assert!((line_offset([4.0, -3.0], [0.0, 0.0], [3.0, 4.0]) + 5.0).abs() < 1e-12);
     }
 }
