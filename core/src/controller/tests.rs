@@ -8,6 +8,7 @@ use crate::scenario::Color;
 use crate::sim::Simulation;
 use crate::table::Row;
 use crate::world::Status;
+use crate::world::{Trip, TripKind};
 
 fn scenario(text: &str) -> Arc<Scenario> {
     Arc::new(Scenario::from_toml(text, "test.toml").expect("valid test scenario"))
@@ -263,6 +264,14 @@ fn w7_after_the_attempt_limit_returns_to_the_nest_and_recharges() {
     let charging = seen.iter().position(|&s| s == Status::Charging).expect("reaches the charger");
     assert!(returning < charging);
     assert!(seen[charging + 1..].contains(&Status::Foraging), "forages again after recharging: {seen:?}");
+    // On its way home it announces a trip to the charger (the world judges it).
+    let sc = scenario(format!("{TWO_SPOTS}\n[method]\ndecision_attempts = 3\n").as_str());
+    let mut sim = Simulation::new(sc, Method::Static);
+    sim.world_mut().place(0, Vec2::new(0.4, 2.6), 0.0);
+    while worker(&sim, 0).status() != Status::Returning {
+        sim.step();
+    }
+    assert_eq!(worker(&sim, 0).trip(), Some(Trip { kind: TripKind::Charger, goal: [0.3, 0.3] }));
 }
 
 #[test]
@@ -449,7 +458,9 @@ fn c1_chained_stations_replicate_a_row_end_to_end() {
 #[test]
 fn k1_station_sends_its_table_when_it_changes() {
     let mut st = Station::new(1, 1000);
-    assert!(st.step(&sensors(1, [1.5, 1.5]), Inbox::EMPTY).message.is_none());
+    let quiet = st.step(&sensors(1, [1.5, 1.5]), Inbox::EMPTY);
+    assert!(quiet.message.is_none());
+    assert_eq!(quiet.status, Status::Relaying);
     let d = delivery_of(&[(AgentRef { role: Role::Courier, id: 1 }, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
     let sent = st.step(&sensors(2, [1.5, 1.5]), d.source(0).inbox()).message.expect("changed: broadcast");
     assert_eq!(crate::table::decode(&sent).expect("decodes").len(), 1);
