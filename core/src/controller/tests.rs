@@ -711,6 +711,19 @@ fn w7_mates_are_forgotten_when_they_leave_or_fall_silent() {
     let d = tell(vec![claim_from(3, &spot, 0, 70), claim_from(4, &spot, 0, 80)]);
     w.step(&on_spot(quiet), d.source(0).inbox());
     assert_eq!(w.status(), Status::Working, "worker 2 fell silent: only 3 and 4 are ahead");
+    // One tick less: silent for three flood periods and a tick, it is still counted.
+    let mut w = Worker::new(WorkerParams::new(&sc, Method::Static, 6), Color::Green, Rng::stream(1, 2, 3));
+    w.table = spot.clone();
+    w.step(&on_spot(100), Inbox::EMPTY);
+    let d = tell(vec![claim_from(2, &spot, 0, 60), claim_from(3, &spot, 0, 70)]);
+    w.step(&on_spot(101), d.source(0).inbox());
+    for t in 102..quiet - 1 {
+        let d = tell(vec![claim_from(3, &spot, 0, 70)]);
+        w.step(&on_spot(t), d.source(0).inbox());
+    }
+    let d = tell(vec![claim_from(3, &spot, 0, 70), claim_from(4, &spot, 0, 80)]);
+    w.step(&on_spot(quiet - 1), d.source(0).inbox());
+    assert_ne!(w.status(), Status::Working, "worker 2 is still remembered: 2, 3 and 4 are ahead");
 }
 
 #[test]
