@@ -338,11 +338,11 @@ mod tests {
             let k = k as f64;
             n.exp1.insert(
                 (env.to_string(), Method::Static),
-                measures(&plus(3.0), &plus(g * 0.3), &plus(2.0 + 1.5 * k.sqrt()), &[]),
+                measures(&plus(3.0 + 0.2 * k), &plus(g * 0.3), &plus(2.0 + 1.5 * k.sqrt()), &[]),
             );
             n.exp1.insert(
                 (env.to_string(), Method::Dynamic),
-                measures(&plus(3.0 + 0.9 * k), &plus(g * 0.6), &plus(2.0 + 1.5 * k), &[]),
+                measures(&plus(3.0 + 1.1 * k), &plus(g * 0.6), &plus(2.0 + 1.5 * k), &[]),
             );
         }
         n.exp2.insert(Method::Static, measures(&[], &[], &[], &[75.0, 76.0, 77.0, 76.0, 76.0]));
@@ -367,6 +367,17 @@ mod tests {
     }
 
     #[test]
+    fn experiment_1_is_judged_only_when_both_methods_ran_in_every_environment() {
+        let texts = |n: &PaperNumbers| claims(n).into_iter().map(|c| c.text).collect::<Vec<_>>();
+        let mut none = as_the_paper_says();
+        none.exp1.clear();
+        let mut static_only = as_the_paper_says();
+        static_only.exp1.retain(|(_, m), _| *m == Method::Static);
+        assert_eq!(texts(&static_only), texts(&none));
+        assert!(texts(&none).len() < texts(&as_the_paper_says()).len());
+    }
+
+    #[test]
     fn the_numbers_shown_are_the_measured_ones() {
         // Worked out by hand from `as_the_paper_says`, where each run's noise is the same in
         // every environment and method, so that it cancels in every difference.
@@ -374,7 +385,7 @@ mod tests {
         let numbers = |start: &str| {
             c.iter().find(|x| x.text.starts_with(start)).map(|x| x.numbers.clone()).expect("a claim of that text")
         };
-        // Successful: dynamic - static = 0.9 k in environment k.
+        // Successful: dynamic - static = (3 + 1.1 k) - (3 + 0.2 k) = 0.9 k in environment k.
         assert!(numbers("The gap grows").ends_with("+0.90 (95 % CI +0.90 to +0.90, n = 5)"), "{}", numbers("The gap"));
         // Green found: 0.3 g and 0.6 g for g green spots.
         assert!(

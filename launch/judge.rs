@@ -190,6 +190,42 @@ mod tests {
         assert_eq!(about(d(98.0, 1.5), 100.0, 5.0), Verdict::Holds);
         assert_eq!(about(d(84.0, 2.0), 76.0, 5.0), Verdict::DoesNotHold, "84 ± 2 is not about 76");
         assert_eq!(about(d(80.0, 4.0), 76.0, 5.0), Verdict::NotShown);
+        // Touching the tolerance from outside is not wholly outside it; wholly below the
+        // tolerance's top but reaching past its bottom is not shown either.
+        assert_eq!(same(d(6.0, 1.0), 5.0), Verdict::NotShown, "5 to 7 touches +5");
+        assert_eq!(same(d(-6.0, 1.0), 5.0), Verdict::NotShown, "-7 to -5 touches -5");
+        assert_eq!(same(d(-3.0, 3.0), 5.0), Verdict::NotShown, "-6 to 0");
+        assert_eq!(same(d(4.0, 1.0), 5.0), Verdict::Holds, "3 to 5 is within");
+    }
+
+    #[test]
+    fn verdicts_and_differences_read_as_written() {
+        let words: Vec<&str> = [Verdict::Holds, Verdict::DoesNotHold, Verdict::NotShown, Verdict::ByConstruction]
+            .map(Verdict::text)
+            .into();
+        assert_eq!(words, ["holds", "does not hold", "not shown", "holds by construction"]);
+        let x = Diff { mean: 84.13, ci: 19.69, n: 10 };
+        assert_eq!(x.show_level(), "84.13 (95 % CI 64.44 to 103.82, n = 10)");
+        assert_eq!(Diff { mean: 1.2, ci: 0.8, n: 10 }.show(), "+1.20 (95 % CI +0.40 to +2.00, n = 10)");
+        assert_eq!(Diff { n: 1, ..x }.show_level(), "84.13 (n = 1, no interval)");
+        assert_eq!(Diff { n: 1, ..x }.show(), "+84.13 (n = 1, no interval)");
+    }
+
+    #[test]
+    fn welch_by_hand() {
+        // 1, 3 against 2, 6: means 2 and 4, variances 2 and 8, se = sqrt(2/2 + 8/2) = sqrt 5,
+        // df = 1 (the smaller sample less one).
+        let w = welch(&[1.0, 3.0], &[2.0, 6.0]);
+        assert_eq!((w.mean, w.n), (-2.0, 2));
+        assert!((w.ci - 12.706 * 5f64.sqrt()).abs() < 1e-12, "{w:?}");
+        // 1, 2, 3 against 2, 4, 6, 8: variances 1 and 20/3, se = sqrt(1/3 + 5/3) = sqrt 2, df 2.
+        let w = welch(&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0, 8.0]);
+        assert_eq!((w.mean, w.n), (-3.0, 3));
+        assert!((w.ci - 4.303 * 2f64.sqrt()).abs() < 1e-12, "{w:?}");
+        // One side of one run: a mean, no interval.
+        let w = welch(&[1.0], &[2.0, 6.0]);
+        assert_eq!((w.mean, w.n), (-3.0, 1));
+        assert!(w.ci.is_nan());
     }
 
     #[test]

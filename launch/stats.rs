@@ -130,5 +130,41 @@ mod tests {
     fn fit() {
         let (s, r2) = linear_fit(&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0]);
         assert!((s - 2.0).abs() < 1e-12 && (r2 - 1.0).abs() < 1e-12);
+        // Not a line: y = 0, 2, 1 on x = 0, 1, 2: sxy = 1, sxx = 2, syy = 2.
+        let (s, r2) = linear_fit(&[0.0, 1.0, 2.0], &[0.0, 2.0, 1.0]);
+        assert!((s - 0.5).abs() < 1e-12 && (r2 - 0.25).abs() < 1e-12, "{s} {r2}");
+        let (s, r2) = linear_fit(&[1.0], &[1.0]);
+        assert!(s.is_nan() && r2.is_nan(), "one point fits no line");
+        assert_eq!(linear_fit(&[1.0, 3.0], &[1.0, 2.0]), (0.5, 1.0), "two points fit one");
+    }
+
+    #[test]
+    fn t_has_its_table_then_its_large_sample_values() {
+        assert!(t95(0).is_nan());
+        assert_eq!((t95(1), t95(9), t95(30)), (12.706, 2.262, 2.042));
+        assert_eq!((t95(31), t95(60), t95(61), t95(120), t95(121)), (2.000, 2.000, 1.980, 1.980, 1.960));
+    }
+
+    #[test]
+    fn the_interval_of_two_values_and_its_ends() {
+        // 1 and 3: mean 2, s^2 = 2, se = 1, t(1) = 12.706.
+        let e = Estimate::of(&[1.0, 3.0]);
+        assert_eq!((e.n, e.mean, e.ci95, e.min, e.max), (2, 2.0, 12.706, 1.0, 3.0));
+        assert_eq!((e.lo(), e.hi()), (2.0 - 12.706, 2.0 + 12.706));
+        assert_eq!(e.show(), "2.00 ± 12.71");
+        // One value: no interval, both ends at the mean.
+        let one = Estimate::of(&[4.0]);
+        assert_eq!((one.lo(), one.hi(), one.show()), (4.0, 4.0, "4.00".to_string()));
+        assert_eq!(Estimate::of(&[]).show(), "–");
+    }
+
+    #[test]
+    fn runs_are_kept_by_their_index() {
+        let mut r = PerRun::default();
+        assert!(r.is_empty() && r.len() == 0);
+        r.insert(3, 1.5);
+        r.insert(1, 0.5);
+        assert!(!r.is_empty());
+        assert_eq!((r.len(), r.values(), r.get(3), r.get(2)), (2, vec![0.5, 1.5], Some(1.5), None));
     }
 }
