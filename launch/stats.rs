@@ -161,7 +161,8 @@ mod tests {
     #[test]
     fn runs_are_kept_by_their_index() {
         let mut r = PerRun::default();
-        assert!(r.is_empty() && r.len() == 0);
+        assert!(r.is_empty());
+        assert_eq!(r.len(), 0);
         r.insert(3, 1.5);
         r.insert(1, 0.5);
         assert!(!r.is_empty());
