@@ -508,6 +508,14 @@ mod tests {
         assert_eq!(FrameView::parse(&buf).err(), Some(WireError::Short(HEADER + 20)));
         put_u32(&mut buf, 20, 1);
         assert!(FrameView::parse(&buf).is_ok(), "one message record fits");
+        // Two agents' records need 240 bytes; one fits in 120.
+        let mut buf = vec![0u8; HEADER + AGENT_REC];
+        put_u32(&mut buf, 0, FRAME_MAGIC);
+        put_u16(&mut buf, 4, FRAME_VERSION);
+        put_u32(&mut buf, 16, 2);
+        assert_eq!(FrameView::parse(&buf).err(), Some(WireError::Short(HEADER + AGENT_REC)));
+        put_u32(&mut buf, 16, 1);
+        assert!(FrameView::parse(&buf).is_ok(), "one agent record fits");
     }
 
     #[test]
