@@ -747,7 +747,7 @@ pub enum AgentEnd {
 /// How long an agent waits for the world's first frame.
 pub const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
 
-/// The whole life of an agent process (`../STYLE.md` 2): connect, then for every frame read the
+/// The whole life of an agent process (`docs/style.md` 2): connect, then for every frame read the
 /// agent's sensors and inbox in place, step the controller, send the action.
 pub fn serve_agent(
     env: RunEnv,

@@ -1,5 +1,5 @@
 //! Metrics, computed from world events only — never by reaching into a controller
-//! (`../STYLE.md` 6). Workers announce their status (and that they found a spot); the world
+//! (`docs/style.md` 6). Workers announce their status (and that they found a spot); the world
 //! turns each announcement into an [`Event`] with the spot the worker truly stands in. The same
 //! recorder runs in the in-process runner and in the world-server, so both produce the same
 //! result, and it can be fed hand-built event sequences (the tests below).

@@ -2,7 +2,7 @@
 //!
 //! Every entity draws from its own stream derived from (scenario seed, stream tag, id), so adding
 //! a robot or moving a controller into another process never changes what the others draw
-//! (`../STYLE.md` 5). The generator is xoshiro256** seeded through SplitMix64: small, fast, and
+//! (`docs/style.md` 5). The generator is xoshiro256** seeded through SplitMix64: small, fast, and
 //! fixed here so that results never change with a dependency's version.
 
 /// Stream tags: one per kind of consumer of randomness.
@@ -98,7 +98,7 @@ mod tests {
     fn known_answers_from_an_independent_implementation() {
         // SplitMix64's published first output for state 0, and xoshiro256** streams, ranges,
         // draws and a shuffle computed by a separate implementation (Python) of the same
-        // algorithms: results must never change with a refactoring (STYLE 5).
+        // algorithms: results must never change with a refactoring (`docs/style.md` 5).
         let mut state = 0;
         assert_eq!(splitmix64(&mut state), 0xE220_A839_7B1D_CDAF);
         let mut r = Rng::stream(1, 2, 3);

@@ -1,5 +1,5 @@
 //! Scenario files: raw serde structs (`deny_unknown_fields`), then a validated [`Scenario`] with
-//! units in every field name (`../STYLE.md` 9). Every error names the file, the field path
+//! units in every field name (`docs/style.md` 9). Every error names the file, the field path
 //! (`spots[3].size_m`) and the reason; no input makes this module panic.
 //!
 //! Every value the paper leaves open (PAPER X3) is a field with a documented default here and in

@@ -2,7 +2,7 @@
 //! radio medium and fault effects. Pure: no I/O, no clock, randomness only from seeded streams.
 //!
 //! [`World::step`] runs the named stages of one control tick in one documented order
-//! (`../STYLE.md` 4): apply actions, integrate (with collisions, per physics sub-step), account
+//! (`docs/style.md` 4): apply actions, integrate (with collisions, per physics sub-step), account
 //! energy, apply faults, deliver radio, sense, record events. Agents are indexed densely:
 //! workers (ids 1..=n) first, then couriers, then the stations that exist under the method.
 
@@ -360,7 +360,7 @@ pub struct WorldCounters {
     pub energy_spent_ticks: f64,
 }
 
-/// Scratch space of a step, kept apart from the state (`../STYLE.md` 4).
+/// Scratch space of a step, kept apart from the state (`docs/style.md` 4).
 #[derive(Debug, Clone)]
 struct Stepper {
     grid: Grid,

@@ -1,5 +1,5 @@
 //! Integration tests of the root package: they start the real binaries.
-//! One test target, modules per area (`../STYLE.md` 11).
+//! One test target, modules per area (`docs/style.md` 11).
 
 mod cli;
 mod experiment;

@@ -1,4 +1,4 @@
-//! Controllers: plain functions of their inputs (`../STYLE.md` 1). Each agent process, and the
+//! Controllers: plain functions of their inputs (`docs/style.md` 1). Each agent process, and the
 //! in-process runner, holds one [`Agent`] and calls [`Agent::step`] once per tick.
 //!
 //! # Layout

@@ -88,7 +88,7 @@ enum Nav {
 /// away) ends the following; one followed too long is tried the other way round. A robot that
 /// drives forward and does not move (GPS) is pressed against something its rays miss: it backs
 /// away, turning from the boundary, and goes on. The state is plain data with its deadlines
-/// (`../STYLE.md` 3).
+/// (`docs/style.md` 3).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Navigator {
     goal: Option<[f64; 2]>,

@@ -1,6 +1,6 @@
 //! Random walk with obstacle avoidance (PAPER W2), the forager's way of moving.
 //!
-//! A state with a deadline, never a wait (`../STYLE.md` 3): go straight for a random number of
+//! A state with a deadline, never a wait (`docs/style.md` 3): go straight for a random number of
 //! ticks, then turn on the spot by a random amount; whenever a front IR sensor sees something
 //! close, turn away from it until the way ahead is clear.
 

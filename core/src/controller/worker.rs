@@ -1,7 +1,7 @@
 //! The worker controller, methods 1 and 2 (PAPER W1, PAPER W2, PAPER W3, PAPER W4, PAPER W5,
 //! PAPER W6, PAPER W7, PAPER W8, PAPER D1), also the workers of methods 3 and 4 (PAPER C3).
 //!
-//! States, each a plain value with its deadlines (`../STYLE.md` 3):
+//! States, each a plain value with its deadlines (`docs/style.md` 3):
 //! - `Foraging`: random walk (PAPER W2), watching the ground sensor; a new spot is surveyed (PAPER M2);
 //!   a matching spot that still needs robots is joined (PAPER W4). Dynamic workers re-draw their
 //!   color every `redraw_period_ticks` (PAPER D1). When the foraging energy is spent (PAPER E6), decide (PAPER W5).
