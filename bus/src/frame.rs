@@ -481,13 +481,19 @@ mod tests {
         assert!(BYE_TICK > u64::from(u32::MAX));
     }
 
+    /// `len` zero bytes that start as a frame of this version: its header, nothing counted.
+    fn header(len: usize) -> Vec<u8> {
+        let mut buf = vec![0u8; len];
+        put_u32(&mut buf, 0, FRAME_MAGIC);
+        put_u16(&mut buf, 4, FRAME_VERSION);
+        buf
+    }
+
     #[test]
     fn frame_parse_rejects_garbage_without_panicking() {
         assert!(FrameView::parse(&[]).is_err());
         assert!(FrameView::parse(&[0u8; 64]).is_err());
-        let mut buf = vec![0u8; HEADER];
-        put_u32(&mut buf, 0, FRAME_MAGIC);
-        put_u16(&mut buf, 4, FRAME_VERSION);
+        let mut buf = header(HEADER);
         put_u32(&mut buf, 16, 1_000_000);
         assert!(FrameView::parse(&buf).is_err(), "claims more agents than bytes");
         put_u32(&mut buf, 16, 0);
@@ -495,9 +501,7 @@ mod tests {
         put_u16(&mut buf, 4, FRAME_VERSION + 1);
         assert_eq!(FrameView::parse(&buf).err(), Some(WireError::Magic), "right magic, another version");
         // Ten inbox entries need forty bytes past the header; twenty are not enough.
-        let mut buf = vec![0u8; HEADER + 20];
-        put_u32(&mut buf, 0, FRAME_MAGIC);
-        put_u16(&mut buf, 4, FRAME_VERSION);
+        let mut buf = header(HEADER + 20);
         put_u32(&mut buf, 24, 10);
         assert_eq!(FrameView::parse(&buf).err(), Some(WireError::Short(HEADER + 20)));
         put_u32(&mut buf, 24, 5);
@@ -509,9 +513,7 @@ mod tests {
         put_u32(&mut buf, 20, 1);
         assert!(FrameView::parse(&buf).is_ok(), "one message record fits");
         // Two agents' records need 240 bytes; one fits in 120.
-        let mut buf = vec![0u8; HEADER + AGENT_REC];
-        put_u32(&mut buf, 0, FRAME_MAGIC);
-        put_u16(&mut buf, 4, FRAME_VERSION);
+        let mut buf = header(HEADER + AGENT_REC);
         put_u32(&mut buf, 16, 2);
         assert_eq!(FrameView::parse(&buf).err(), Some(WireError::Short(HEADER + AGENT_REC)));
         put_u32(&mut buf, 16, 1);

@@ -840,13 +840,19 @@ fn the_result_lists_workers_with_their_colour_and_outcome_and_couriers_without()
     assert!(r.robots.iter().all(|x| x.alive));
 }
 
-#[test]
-fn c2_a_courier_hands_over_only_near_the_station_and_roams_on_once_it_heard_back() {
+/// Courier 1 of method 3 with station 1 at (0.5, 0.5), range 1 m; and a worker's table with one
+/// row it has not seen.
+fn courier_by_a_station() -> (Courier, Delivery) {
     let sc = scenario(&format!(
         "{ONE_SPOT}\n[couriers]\ncount = 1\n[[stations]]\ncenter_m = [0.5, 0.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n"
     ));
-    let mut c = Courier::new(CourierParams::new(&sc, Method::Decentralized, 1), Rng::stream(1, 2, 3));
-    let d = delivery_of(&[(AgentRef { role: Role::Worker, id: 4 }, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
+    let c = Courier::new(CourierParams::new(&sc, Method::Decentralized, 1), Rng::stream(1, 2, 3));
+    (c, delivery_of(&[(AgentRef { role: Role::Worker, id: 4 }, &table_of(&[green(1.5, 1.5, 0, 0)]))]))
+}
+
+#[test]
+fn c2_a_courier_hands_over_only_near_the_station_and_roams_on_once_it_heard_back() {
+    let (mut c, d) = courier_by_a_station();
     c.step(&sensors(2, [2.0, 0.5]), d.source(0).inbox());
     assert!(c.heading_to_station(), "a new row: to the station");
     // Both hear each other within 1 m (the station's range, and it hears as far as it sends):
@@ -864,11 +870,7 @@ fn c2_a_courier_hands_over_only_near_the_station_and_roams_on_once_it_heard_back
 
 #[test]
 fn c2_a_courier_not_answered_waits_at_the_station_for_its_ticks_then_roams() {
-    let sc = scenario(&format!(
-        "{ONE_SPOT}\n[couriers]\ncount = 1\n[[stations]]\ncenter_m = [0.5, 0.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n"
-    ));
-    let mut c = Courier::new(CourierParams::new(&sc, Method::Decentralized, 1), Rng::stream(1, 2, 3));
-    let d = delivery_of(&[(AgentRef { role: Role::Worker, id: 4 }, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
+    let (mut c, d) = courier_by_a_station();
     assert_eq!(c.step(&sensors(2, [2.0, 0.5]), d.source(0).inbox()).status, Status::Relaying);
     let a = c.step(&sensors(4, [1.25, 0.5]), Inbox::EMPTY);
     assert!(a.message.is_some(), "hands over at tick 4");
