@@ -58,12 +58,12 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
     let mut out = Vec::new();
     let get = |env: &str, m: Method| n.exp1.get(&(env.to_string(), m));
     let have_exp1 =
-        EXP1_ENVS.iter().all(|(e, _)| get(e, Method::Static).is_some() && get(e, Method::Dynamic).is_some());
+        EXP1_ENVS.iter().all(|(e, _)| get(e, Method::STATIC).is_some() && get(e, Method::DYNAMIC).is_some());
     if have_exp1 {
         let pick = |env: &str, m: Method, f: fn(&Measures) -> &PerRun| get(env, m).map(f).cloned().unwrap_or_default();
         let succ = |env: &str, m| pick(env, m, |x| &x.successful);
         // PAPER X1, Fig. 3 right.
-        let d = diff(&succ("3g3b", Method::Dynamic), &succ("3g3b", Method::Static));
+        let d = diff(&succ("3g3b", Method::DYNAMIC), &succ("3g3b", Method::STATIC));
         out.push(Claim {
             source: "X1, Fig. 3 right",
             text: "In 3G3B both methods have the same number of successful robots before the threshold",
@@ -72,7 +72,7 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
         });
         let gaps: Vec<_> = EXP1_ENVS[1..]
             .iter()
-            .map(|(e, _)| (e.to_uppercase(), diff(&succ(e, Method::Dynamic), &succ(e, Method::Static))))
+            .map(|(e, _)| (e.to_uppercase(), diff(&succ(e, Method::DYNAMIC), &succ(e, Method::STATIC))))
             .collect();
         out.push(Claim {
             source: "X1, Fig. 3 right",
@@ -86,10 +86,10 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
         let xs: Vec<f64> = (0..EXP1_ENVS.len()).map(|i| i as f64).collect();
         let gap_slope = {
             let mut per_run = PerRun::default();
-            for &run in succ("3g3b", Method::Dynamic).0.keys() {
+            for &run in succ("3g3b", Method::DYNAMIC).0.keys() {
                 let gap: Option<Vec<f64>> = EXP1_ENVS
                     .iter()
-                    .map(|(e, _)| Some(succ(e, Method::Dynamic).get(run)? - succ(e, Method::Static).get(run)?))
+                    .map(|(e, _)| Some(succ(e, Method::DYNAMIC).get(run)? - succ(e, Method::STATIC).get(run)?))
                     .collect();
                 if let Some(g) = gap {
                     per_run.insert(run, linear_fit(&xs, &g).0);
@@ -106,7 +106,7 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
         // PAPER X1, Fig. 3 left: the slope of each method's curve, per seed.
         let greens: Vec<f64> = EXP1_ENVS.iter().map(|(_, g)| *g).collect();
         let slope = |m| across_envs(n, m, |x| &x.green_found, |ys| linear_fit(&greens, ys).0);
-        let (s1, s2) = (slope(Method::Static), slope(Method::Dynamic));
+        let (s1, s2) = (slope(Method::STATIC), slope(Method::DYNAMIC));
         let d = diff(&s2, &s1);
         out.push(Claim {
             source: "X1, Fig. 3 left",
@@ -122,7 +122,7 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
         // PAPER X1, Fig. 4 right.
         let max1 = EXP1_ENVS
             .iter()
-            .flat_map(|(e, _)| pick(e, Method::Static, |x| &x.deployed_green).values())
+            .flat_map(|(e, _)| pick(e, Method::STATIC, |x| &x.deployed_green).values())
             .fold(0.0, f64::max);
         out.push(Claim {
             source: "X1, Fig. 4 right",
@@ -132,7 +132,7 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
             numbers: format!("largest in any run: {max1}; method 1's five green foragers keep their color (W1)"),
         });
         let mean_over = |m| across_envs(n, m, |x| &x.deployed_green, |ys| ys.iter().sum::<f64>() / ys.len() as f64);
-        let d = diff(&mean_over(Method::Dynamic), &mean_over(Method::Static));
+        let d = diff(&mean_over(Method::DYNAMIC), &mean_over(Method::STATIC));
         out.push(Claim {
             source: "X1, Fig. 4 right",
             text: "Method 2 has more robots deployed in green spots before the threshold than method 1",
@@ -141,10 +141,10 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
         });
         let curve =
             |m| -> Vec<f64> { EXP1_ENVS.iter().map(|(e, _)| pick(e, m, |x| &x.deployed_green).est().mean).collect() };
-        let (_, r2) = linear_fit(&xs, &curve(Method::Dynamic));
-        let rise = Diff::from(across_envs(n, Method::Dynamic, |x| &x.deployed_green, |ys| linear_fit(&xs, ys).0).est());
+        let (_, r2) = linear_fit(&xs, &curve(Method::DYNAMIC));
+        let rise = Diff::from(across_envs(n, Method::DYNAMIC, |x| &x.deployed_green, |ys| linear_fit(&xs, ys).0).est());
         let bend = Diff::from(
-            across_envs(n, Method::Static, |x| &x.deployed_green, |ys| (ys[3] - ys[2]) - (ys[1] - ys[0])).est(),
+            across_envs(n, Method::STATIC, |x| &x.deployed_green, |ys| (ys[3] - ys[2]) - (ys[1] - ys[0])).est(),
         );
         let linear = if r2 >= 0.9 { Verdict::Holds } else { Verdict::DoesNotHold };
         out.push(Claim {
@@ -158,11 +158,11 @@ pub fn claims(n: &PaperNumbers) -> Vec<Claim> {
             ),
         });
     }
-    let have_exp2 = Method::ALL.iter().all(|m| n.exp2.contains_key(m));
+    let have_exp2 = Method::paper_methods().all(|m| n.exp2.contains_key(&m));
     if have_exp2 {
         let a = |m: Method| n.exp2.get(&m).map(|x| x.absorption.clone()).unwrap_or_default();
         let (a1, a2, a3, a4) =
-            (a(Method::Static), a(Method::Dynamic), a(Method::Decentralized), a(Method::Centralized));
+            (a(Method::STATIC), a(Method::DYNAMIC), a(Method::DECENTRALIZED), a(Method::CENTRALIZED));
         let show = format!(
             "static {:.1} %, dynamic {:.1} %, decentralized {:.1} %, centralized {:.1} %",
             a1.est().mean,
@@ -234,11 +234,11 @@ pub fn robustness_claims(m: &BTreeMap<(String, Method), Measures>) -> Vec<Claim>
     let mut out = Vec::new();
     for (meth, text) in [
         (
-            Method::Static,
+            Method::STATIC,
             "Method 1: when 5 of the 10 workers fail at the threshold, the others are absorbed about as well as before",
         ),
         (
-            Method::Dynamic,
+            Method::DYNAMIC,
             "Method 2: when 5 of the 10 workers fail at the threshold, the others are absorbed about as well as before",
         ),
     ] {
@@ -246,7 +246,7 @@ pub fn robustness_claims(m: &BTreeMap<(String, Method), Measures>) -> Vec<Claim>
             out.push(Claim { source: "F1", text, verdict: same(x.0, POINTS_TOL), numbers: show("5 failures", x) });
         }
     }
-    if let Some(x) = against_none("couriers-3", Method::Decentralized) {
+    if let Some(x) = against_none("couriers-3", Method::DECENTRALIZED) {
         out.push(Claim {
             source: "F2",
             text: "Method 3: losing its Chapars only slows communication: absorption is about kept",
@@ -254,7 +254,7 @@ pub fn robustness_claims(m: &BTreeMap<(String, Method), Measures>) -> Vec<Claim>
             numbers: show("3 couriers killed", x),
         });
     }
-    let station3 = against_none("station-middle", Method::Decentralized);
+    let station3 = against_none("station-middle", Method::DECENTRALIZED);
     if let Some(x) = station3 {
         out.push(Claim {
             source: "F2",
@@ -263,7 +263,7 @@ pub fn robustness_claims(m: &BTreeMap<(String, Method), Measures>) -> Vec<Claim>
             numbers: show("middle station killed", x),
         });
     }
-    if let (Some(x4), Some(x3)) = (against_none("station-only", Method::Centralized), station3) {
+    if let (Some(x4), Some(x3)) = (against_none("station-only", Method::CENTRALIZED), station3) {
         let more_than_3 = x4.0.minus(&x3.0);
         out.push(Claim {
             source: "F3",
@@ -290,7 +290,7 @@ pub fn scale_claims(lo: u32, hi: u32, m: &BTreeMap<(u32, Method), Measures>) -> 
     };
     let mut out = Vec::new();
     let kept: Vec<(Method, Diff)> =
-        [Method::Static, Method::Dynamic, Method::Decentralized].iter().filter_map(|&x| d(x).map(|v| (x, v))).collect();
+        [Method::STATIC, Method::DYNAMIC, Method::DECENTRALIZED].iter().filter_map(|&x| d(x).map(|v| (x, v))).collect();
     if kept.len() == 3 {
         out.push(Claim {
             source: "F4",
@@ -300,7 +300,7 @@ pub fn scale_claims(lo: u32, hi: u32, m: &BTreeMap<(u32, Method), Measures>) -> 
                 + &format!(" points, {hi} vs {lo} workers"),
         });
     }
-    if let Some(v) = d(Method::Centralized) {
+    if let Some(v) = d(Method::CENTRALIZED) {
         out.push(Claim {
             source: "F4",
             text: "Method 4 does not scale: its absorption falls as the swarm grows",
@@ -337,18 +337,18 @@ mod tests {
         for (k, (env, g)) in EXP1_ENVS.iter().enumerate() {
             let k = k as f64;
             n.exp1.insert(
-                (env.to_string(), Method::Static),
+                (env.to_string(), Method::STATIC),
                 measures(&plus(3.0 + 0.2 * k), &plus(g * 0.3), &plus(2.0 + 1.5 * k.sqrt()), &[]),
             );
             n.exp1.insert(
-                (env.to_string(), Method::Dynamic),
+                (env.to_string(), Method::DYNAMIC),
                 measures(&plus(3.0 + 1.1 * k), &plus(g * 0.6), &plus(2.0 + 1.5 * k), &[]),
             );
         }
-        n.exp2.insert(Method::Static, measures(&[], &[], &[], &[75.0, 76.0, 77.0, 76.0, 76.0]));
-        n.exp2.insert(Method::Dynamic, measures(&[], &[], &[], &[76.0, 75.5, 76.5, 77.0, 75.0]));
-        n.exp2.insert(Method::Decentralized, measures(&[], &[], &[], &[87.0, 86.0, 88.0, 87.5, 86.5]));
-        n.exp2.insert(Method::Centralized, measures(&[], &[], &[], &[100.0, 99.0, 100.0, 100.0, 99.5]));
+        n.exp2.insert(Method::STATIC, measures(&[], &[], &[], &[75.0, 76.0, 77.0, 76.0, 76.0]));
+        n.exp2.insert(Method::DYNAMIC, measures(&[], &[], &[], &[76.0, 75.5, 76.5, 77.0, 75.0]));
+        n.exp2.insert(Method::DECENTRALIZED, measures(&[], &[], &[], &[87.0, 86.0, 88.0, 87.5, 86.5]));
+        n.exp2.insert(Method::CENTRALIZED, measures(&[], &[], &[], &[100.0, 99.0, 100.0, 100.0, 99.5]));
         n
     }
 
@@ -372,7 +372,7 @@ mod tests {
         let mut none = as_the_paper_says();
         none.exp1.clear();
         let mut static_only = as_the_paper_says();
-        static_only.exp1.retain(|(_, m), _| *m == Method::Static);
+        static_only.exp1.retain(|(_, m), _| *m == Method::STATIC);
         assert_eq!(texts(&static_only), texts(&none));
         assert!(texts(&none).len() < texts(&as_the_paper_says()).len());
     }
@@ -414,12 +414,12 @@ mod tests {
     fn claims_fail_on_numbers_that_contradict_them() {
         let mut n = as_the_paper_says();
         // Method 3 comes first, clearly; method 4 falls to 90; method 1 absorbs 84.
-        n.exp2.insert(Method::Decentralized, measures(&[], &[], &[], &[100.0, 100.0, 100.0, 100.0, 100.0]));
-        n.exp2.insert(Method::Centralized, measures(&[], &[], &[], &[90.0, 91.0, 89.0, 90.0, 90.5]));
-        n.exp2.insert(Method::Static, measures(&[], &[], &[], &[84.0, 85.0, 83.0, 84.0, 84.5]));
+        n.exp2.insert(Method::DECENTRALIZED, measures(&[], &[], &[], &[100.0, 100.0, 100.0, 100.0, 100.0]));
+        n.exp2.insert(Method::CENTRALIZED, measures(&[], &[], &[], &[90.0, 91.0, 89.0, 90.0, 90.5]));
+        n.exp2.insert(Method::STATIC, measures(&[], &[], &[], &[84.0, 85.0, 83.0, 84.0, 84.5]));
         // The dynamic method is clearly worse than the static one in 6G0B.
         n.exp1
-            .insert(("6g0b".into(), Method::Dynamic), measures(&[1.0, 1.1, 0.9, 1.0, 1.2], &[1.0; 5], &[1.0; 5], &[]));
+            .insert(("6g0b".into(), Method::DYNAMIC), measures(&[1.0, 1.1, 0.9, 1.0, 1.2], &[1.0; 5], &[1.0; 5], &[]));
         let c = claims(&n);
         assert_eq!(verdict(&c, "Method 4 (centralized) absorbs 100 %"), Verdict::DoesNotHold);
         assert_eq!(verdict(&c, "Method 4 has the highest"), Verdict::DoesNotHold);
@@ -436,12 +436,12 @@ mod tests {
     fn a_claim_the_runs_cannot_decide_is_not_shown() {
         let mut n = as_the_paper_says();
         // Method 3 only a little above methods 1 and 2, with a lot of noise.
-        n.exp2.insert(Method::Decentralized, measures(&[], &[], &[], &[60.0, 95.0, 70.0, 99.0, 81.0]));
+        n.exp2.insert(Method::DECENTRALIZED, measures(&[], &[], &[], &[60.0, 95.0, 70.0, 99.0, 81.0]));
         let c = claims(&n);
         assert_eq!(verdict(&c, "Method 3 (decentralized) comes second"), Verdict::NotShown);
         // Equal in the mean but too noisy to call "the same".
         n.exp1
-            .insert(("3g3b".into(), Method::Dynamic), measures(&[1.0, 5.0, 2.0, 4.5, 2.5], &[0.9; 5], &[2.0; 5], &[]));
+            .insert(("3g3b".into(), Method::DYNAMIC), measures(&[1.0, 5.0, 2.0, 4.5, 2.5], &[0.9; 5], &[2.0; 5], &[]));
         assert_eq!(verdict(&claims(&n), "In 3G3B both methods"), Verdict::NotShown);
     }
 
@@ -449,14 +449,14 @@ mod tests {
     fn robustness_and_scale_claims_are_judged_the_same_way() {
         let surv = |v: &[f64]| Measures { absorption_survivors: runs(v), absorption: runs(v), ..Measures::default() };
         let mut m = BTreeMap::new();
-        for meth in Method::ALL {
+        for meth in Method::paper_methods() {
             m.insert(("workers-0".to_string(), meth), surv(&[90.0, 91.0, 89.0, 90.0]));
         }
-        m.insert(("workers-5".into(), Method::Static), surv(&[90.0, 92.0, 88.0, 90.5]));
-        m.insert(("workers-5".into(), Method::Dynamic), surv(&[60.0, 62.0, 58.0, 61.0]));
-        m.insert(("couriers-3".into(), Method::Decentralized), surv(&[70.0, 95.0, 80.0, 99.0]));
-        m.insert(("station-middle".into(), Method::Decentralized), surv(&[80.0, 81.0, 79.0, 80.0]));
-        m.insert(("station-only".into(), Method::Centralized), surv(&[50.0, 52.0, 49.0, 51.0]));
+        m.insert(("workers-5".into(), Method::STATIC), surv(&[90.0, 92.0, 88.0, 90.5]));
+        m.insert(("workers-5".into(), Method::DYNAMIC), surv(&[60.0, 62.0, 58.0, 61.0]));
+        m.insert(("couriers-3".into(), Method::DECENTRALIZED), surv(&[70.0, 95.0, 80.0, 99.0]));
+        m.insert(("station-middle".into(), Method::DECENTRALIZED), surv(&[80.0, 81.0, 79.0, 80.0]));
+        m.insert(("station-only".into(), Method::CENTRALIZED), surv(&[50.0, 52.0, 49.0, 51.0]));
         let c = robustness_claims(&m);
         assert_eq!(verdict(&c, "Method 1: when 5"), Verdict::Holds);
         assert_eq!(verdict(&c, "Method 2: when 5"), Verdict::DoesNotHold);
@@ -464,16 +464,16 @@ mod tests {
         assert_eq!(verdict(&c, "Method 3: losing the middle"), Verdict::Holds);
         assert_eq!(verdict(&c, "Method 4: losing its only station"), Verdict::Holds);
         let mut s = BTreeMap::new();
-        for meth in Method::ALL {
+        for meth in Method::paper_methods() {
             s.insert((10, meth), surv(&[90.0, 91.0, 89.0]));
             s.insert((500, meth), surv(&[89.0, 91.0, 90.0]));
         }
         let c = scale_claims(10, 500, &s);
         assert_eq!(verdict(&c, "Methods 1-3 keep"), Verdict::Holds);
         assert_eq!(verdict(&c, "Method 4 does not scale"), Verdict::NotShown, "the same, so no fall shown");
-        s.insert((500, Method::Centralized), surv(&[95.0, 96.0, 95.5]));
+        s.insert((500, Method::CENTRALIZED), surv(&[95.0, 96.0, 95.5]));
         assert_eq!(verdict(&scale_claims(10, 500, &s), "Method 4 does not scale"), Verdict::DoesNotHold, "it rose");
-        s.insert((500, Method::Centralized), surv(&[70.0, 71.0, 70.5]));
+        s.insert((500, Method::CENTRALIZED), surv(&[70.0, 71.0, 70.5]));
         assert_eq!(verdict(&scale_claims(10, 500, &s), "Method 4 does not scale"), Verdict::Holds);
     }
 }

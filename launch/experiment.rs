@@ -31,7 +31,8 @@ use crate::sweep::{self, Sweep};
 pub struct ExperimentArgs {
     /// `paper` (the paper's two experiments), `robustness` (failures, PAPER F1, PAPER F2, PAPER F3),
     /// `sensitivity` (each value of ours varied on its own, PAPER X3), `scale`
-    /// (swarm size, PAPER F4), or a sweep file (SWEEP.toml).
+    /// (swarm size, PAPER F4), `ablation` (every registered method on experiment 2's scenario,
+    /// ours beside the paper's), or a sweep file (SWEEP.toml).
     pub what: String,
     /// Runs per configuration (paper: 10).
     #[arg(long, value_parser = crate::args::runs, allow_negative_numbers = true)]
@@ -107,11 +108,12 @@ pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
         "robustness" => crate::report::Kind::Robustness,
         "scale" => crate::report::Kind::Scale,
         "sensitivity" => crate::report::Kind::Sensitivity,
+        "ablation" => crate::report::Kind::Ablation,
         _ => crate::report::Kind::Sweep,
     };
     if kind == crate::report::Kind::Sweep && !Path::new(&args.what).is_file() {
         return Err(Failure::Input(anyhow!(
-            "`{}` is neither a built-in experiment (paper, robustness, scale, sensitivity) nor a sweep file (docs/sweep.md)",
+            "`{}` is neither a built-in experiment (paper, robustness, scale, sensitivity, ablation) nor a sweep file (docs/sweep.md)",
             args.what
         )));
     }
@@ -128,6 +130,8 @@ pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
         sweep::paper(&out, args.runs.unwrap_or(10).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Robustness {
         sweep::robustness(&out, args.runs.unwrap_or(10).max(1), args.seed.unwrap_or(1), args.ticks)?
+    } else if kind == crate::report::Kind::Ablation {
+        sweep::ablation(&out, args.runs.unwrap_or(10).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Sensitivity {
         sweep::sensitivity(&out, args.runs.unwrap_or(10).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Scale {

@@ -177,11 +177,15 @@ pub const EXP1_ENVS: [(&str, f64); 4] = [("3g3b", 3.0), ("4g2b", 4.0), ("5g1b", 
 /// The paper's Fig. 4 (left) absorption percentages (PAPER X2); None for a method the paper
 /// did not measure.
 pub fn paper_absorption(m: Method) -> Option<f64> {
-    Some(match m {
-        Method::Static | Method::Dynamic => 76.0,
-        Method::Decentralized => 87.09,
-        Method::Centralized => 100.0,
-    })
+    m.paper().map(|p| p.absorption_pct)
+}
+
+/// The methods a sweep ran, by number (figures and tables show those, whichever they are).
+fn methods_of(sweep: &Sweep) -> Vec<Method> {
+    let mut v: Vec<Method> = sweep.configs.iter().map(|c| c.method).collect();
+    v.sort();
+    v.dedup();
+    v
 }
 
 /// What the absorption columns mean (the definitions are in `core/src/metrics.rs`).
@@ -225,6 +229,7 @@ pub enum Kind {
     Robustness,
     Scale,
     Sensitivity,
+    Ablation,
     Sweep,
 }
 
@@ -254,7 +259,7 @@ fn sensitivity_section(s: &mut String, m: &BTreeMap<(String, Method), Measures>)
                 let env = crate::sweep::knob_env(k, level);
                 let a = |meth| m.get(&(env.clone(), meth)).map(|x| x.absorption.clone()).unwrap_or_default();
                 let (a1, a2, a3, a4) =
-                    (a(Method::Static), a(Method::Dynamic), a(Method::Decentralized), a(Method::Centralized));
+                    (a(Method::STATIC), a(Method::DYNAMIC), a(Method::DECENTRALIZED), a(Method::CENTRALIZED));
                 let mark = if level == k.default { " *" } else { "" };
                 vec![
                     format!("{level}{mark}"),
@@ -277,11 +282,11 @@ fn sensitivity_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Res
         .map(|k| plots::Panel {
             title: k.name.to_string(),
             x: k.levels.iter().map(|l| if *l == k.default { format!("{l}*") } else { l.to_string() }).collect(),
-            series: Method::ALL
+            series: methods_of(sweep)
                 .iter()
                 .enumerate()
                 .map(|(i, &meth)| Series {
-                    name: format!("{} {meth}", i + 1),
+                    name: format!("{} {meth}", meth.number()),
                     color: plots::PALETTE[i],
                     points: k
                         .levels
@@ -303,6 +308,81 @@ fn claim_lines(s: &mut String, claims: Vec<Claim>) {
     for c in claims {
         let _ = writeln!(s, "- **{}** — {} ({}): {}.", c.verdict.text(), c.text, c.source, c.numbers);
     }
+}
+
+/// The after-threshold table of experiment 2 (and of the ablation), one row per method.
+fn after_threshold_table<'a>(
+    s: &mut String,
+    configs: impl Iterator<Item = (&'a crate::sweep::Config, usize, Measures)>,
+) {
+    let est = |v: &PerRun| v.est().show();
+    md_table(
+        s,
+        &[
+            "method",
+            "runs",
+            "absorption %",
+            "paper",
+            "eventually working %",
+            "successful robots",
+            "saturation events",
+            "displaced",
+            "mean fill after T %",
+            "trips reached %",
+            "runs that found every spot",
+        ],
+        configs.map(|(c, n, m)| {
+            vec![
+                format!("{} {}", c.method.number(), c.method),
+                n.to_string(),
+                format!("{} (n = {})", est(&m.absorption), m.absorption.len()),
+                paper_absorption(c.method).map_or("—".into(), |p| p.to_string()),
+                est(&m.eventually_working),
+                est(&m.successful),
+                est(&m.saturation),
+                est(&m.displaced),
+                est(&m.fill),
+                est(&m.trips_reached),
+                all_found(&m),
+            ]
+        }),
+    );
+}
+
+/// Which measure of a configuration a table or figure shows.
+type Pick = fn(&Measures) -> &PerRun;
+
+/// The ablation's paired differences, static minus nearest-needed, with a verdict each.
+fn ablation_diffs(s: &mut String, m: &BTreeMap<(String, Method), Measures>) {
+    let Ok(nn) = "nearest-needed".parse::<Method>() else { return };
+    let (Some(a), Some(b)) = (m.get(&("3g3b".into(), Method::STATIC)), m.get(&("3g3b".into(), nn))) else {
+        let _ = writeln!(s, "Not shown: a method's runs are missing.");
+        return;
+    };
+    let rows: [(&str, Pick, f64); 5] = [
+        ("absorption %", |x| &x.absorption, crate::judge::POINTS_TOL),
+        ("eventually working %", |x| &x.eventually_working, crate::judge::POINTS_TOL),
+        ("mean fill after T %", |x| &x.fill, crate::judge::POINTS_TOL),
+        ("successful robots", |x| &x.successful, crate::judge::ROBOTS_TOL),
+        ("robots deployed in green", |x| &x.deployed_green, crate::judge::ROBOTS_TOL),
+    ];
+    md_table(
+        s,
+        &["measure", "static - nearest-needed", "verdict (tolerance)"],
+        rows.iter().map(|&(name, pick, tol)| {
+            let d = crate::judge::diff(pick(a), pick(b));
+            let v = if crate::judge::same(d, tol) == crate::judge::Verdict::Holds {
+                "no difference"
+            } else if crate::judge::more(d) == crate::judge::Verdict::Holds {
+                "static higher"
+            } else if crate::judge::less(d) == crate::judge::Verdict::Holds {
+                "nearest-needed higher"
+            } else {
+                "undecided"
+            };
+            vec![name.to_string(), d.show(), format!("{v} (±{tol})")]
+        }),
+    );
 }
 
 /// Append a markdown table.
@@ -368,35 +448,7 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
             );
             let _ = writeln!(s, "\n## Experiment 2 (PAPER X2): all four methods after the threshold, 3G3B\n");
             let _ = writeln!(s, "{}\n", ABSORPTION_NOTE);
-            md_table(
-                &mut s,
-                &[
-                    "method",
-                    "runs",
-                    "absorption %",
-                    "paper",
-                    "eventually working %",
-                    "saturation events",
-                    "displaced",
-                    "mean fill after T %",
-                    "trips reached %",
-                    "runs that found every spot",
-                ],
-                configs(Some("exp2")).map(|(c, n, m)| {
-                    vec![
-                        c.method.to_string(),
-                        n.to_string(),
-                        format!("{} (n = {})", est(&m.absorption), m.absorption.len()),
-                        paper_absorption(c.method).map_or("—".into(), |p| p.to_string()),
-                        est(&m.eventually_working),
-                        est(&m.saturation),
-                        est(&m.displaced),
-                        est(&m.fill),
-                        est(&m.trips_reached),
-                        all_found(&m),
-                    ]
-                }),
-            );
+            after_threshold_table(&mut s, configs(Some("exp2")));
             let _ = writeln!(s, "\n## The paper's claims, judged from these numbers\n");
             claim_lines(&mut s, crate::claims::claims(&paper_numbers(sweep, runs)));
         }
@@ -484,6 +536,16 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
             claim_lines(&mut s, scale_claims(sweep, runs));
         }
         Kind::Sensitivity => sensitivity_section(&mut s, &by_env(sweep, runs)),
+        Kind::Ablation => {
+            let _ = writeln!(
+                s,
+                "Every registered method on experiment 2's scenario (3G3B), the paper's four and ours; not in the paper's figures. *nearest-needed* is method 1 deciding by distance alone (no colour preference, no hop categories, `docs/methods.md`): the differences below are what PAPER W5's ordering buys. A method the paper did not measure shows — as its paper value.\n"
+            );
+            let _ = writeln!(s, "{}\n", ABSORPTION_NOTE);
+            after_threshold_table(&mut s, configs(Some("ablation")));
+            let _ = writeln!(s, "\n## Static (method 1) minus nearest-needed, paired by run\n");
+            ablation_diffs(&mut s, &by_env(sweep, runs));
+        }
         Kind::Sweep => md_table(
             &mut s,
             &[
@@ -523,10 +585,10 @@ fn paper_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
     let n = paper_numbers(sweep, runs);
     let x: Vec<String> = EXP1_ENVS.iter().map(|(e, _)| e.to_uppercase()).collect();
     let series = |f: fn(&Measures) -> &PerRun| -> Vec<Series> {
-        [(Method::Static, plots::BLUE_), (Method::Dynamic, plots::ORANGE_)]
+        [(Method::STATIC, plots::BLUE_), (Method::DYNAMIC, plots::ORANGE_)]
             .iter()
             .map(|&(m, color)| Series {
-                name: format!("method {} ({m})", if m == Method::Static { 1 } else { 2 }),
+                name: format!("method {} ({m})", m.number()),
                 color,
                 points: EXP1_ENVS
                     .iter()
@@ -536,7 +598,6 @@ fn paper_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
             .collect()
     };
     if !n.exp1.is_empty() {
-        type Pick = fn(&Measures) -> &PerRun;
         let figures: [(&str, &str, &str, Pick); 3] = [
             ("fig3-left", "Green spots found before the threshold", "green spots", |m| &m.green_found),
             ("fig3-right", "Successful robots before the threshold", "robots", |m| &m.successful),
@@ -547,10 +608,9 @@ fn paper_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
         }
     }
     if !n.exp2.is_empty() {
-        let bars: Vec<Bar> = Method::ALL
-            .iter()
-            .map(|&m| Bar {
-                label: format!("{} {m}", Method::ALL.iter().position(|x| *x == m).map_or(0, |i| i + 1)),
+        let bars: Vec<Bar> = Method::paper_methods()
+            .map(|m| Bar {
+                label: format!("{} {m}", m.number()),
                 value: n.exp2.get(&m).map_or_else(|| Estimate::of(&[]), |x| x.absorption.est()),
                 reference: paper_absorption(m),
             })
@@ -597,15 +657,35 @@ fn sweep_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
     Ok(())
 }
 
+fn ablation_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
+    let m = by_env(sweep, runs);
+    let bars: Vec<Bar> = methods_of(sweep)
+        .into_iter()
+        .map(|meth| Bar {
+            label: format!("{} {meth}", meth.number()),
+            value: m.get(&("3g3b".into(), meth)).map_or_else(|| Estimate::of(&[]), |x| x.absorption.est()),
+            reference: paper_absorption(meth),
+        })
+        .collect();
+    plots::bars(
+        &out.join("ablation"),
+        "Absorption after the threshold, every method (3G3B)",
+        "absorption %",
+        &bars,
+        "paper",
+        plots::YAxis::Percent,
+    )
+}
+
 fn robustness_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
     let m = by_env(sweep, runs);
     let x: Vec<String> = crate::sweep::ROBUSTNESS_WORKER_FAILURES.iter().map(|k| k.to_string()).collect();
     let series = |f: fn(&Measures) -> &PerRun| -> Vec<Series> {
-        Method::ALL
+        methods_of(sweep)
             .iter()
             .enumerate()
             .map(|(i, &meth)| Series {
-                name: format!("method {} ({meth})", i + 1),
+                name: format!("method {} ({meth})", meth.number()),
                 color: plots::PALETTE[i],
                 points: crate::sweep::ROBUSTNESS_WORKER_FAILURES
                     .iter()
@@ -614,7 +694,6 @@ fn robustness_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Resu
             })
             .collect()
     };
-    type Pick = fn(&Measures) -> &PerRun;
     use plots::YAxis::{Free, Percent};
     let figures: [(&str, &str, &str, plots::YAxis, Pick); 5] = [
         ("robust-absorption", "Absorption vs workers failed at the threshold", "absorption %", Percent, |x| {
@@ -635,14 +714,14 @@ fn robustness_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Resu
         plots::lines(&out.join(stem), title, y, &x, &series(pick), axis)?;
     }
     let cases: Vec<Bar> = [
-        ("workers-0", Method::Decentralized, "3: none"),
-        ("couriers-1", Method::Decentralized, "3: 1 courier"),
-        ("couriers-3", Method::Decentralized, "3: 3 couriers"),
-        ("station-middle", Method::Decentralized, "3: mid station"),
-        ("workers-0", Method::Centralized, "4: none"),
-        ("couriers-1", Method::Centralized, "4: 1 courier"),
-        ("couriers-3", Method::Centralized, "4: 3 couriers"),
-        ("station-only", Method::Centralized, "4: station"),
+        ("workers-0", Method::DECENTRALIZED, "3: none"),
+        ("couriers-1", Method::DECENTRALIZED, "3: 1 courier"),
+        ("couriers-3", Method::DECENTRALIZED, "3: 3 couriers"),
+        ("station-middle", Method::DECENTRALIZED, "3: mid station"),
+        ("workers-0", Method::CENTRALIZED, "4: none"),
+        ("couriers-1", Method::CENTRALIZED, "4: 1 courier"),
+        ("couriers-3", Method::CENTRALIZED, "4: 3 couriers"),
+        ("station-only", Method::CENTRALIZED, "4: station"),
     ]
     .iter()
     .map(|(case, meth, label)| Bar {
@@ -699,11 +778,11 @@ fn scale_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
     let ScaleData { sizes, measures: m, ticks_per_s: tps } = scale_measures(sweep, runs);
     let x: Vec<String> = sizes.iter().map(u32::to_string).collect();
     let series = |f: &dyn Fn(u32, Method) -> Estimate| -> Vec<Series> {
-        Method::ALL
+        methods_of(sweep)
             .iter()
             .enumerate()
             .map(|(i, &meth)| Series {
-                name: format!("method {} ({meth})", i + 1),
+                name: format!("method {} ({meth})", meth.number()),
                 color: plots::PALETTE[i],
                 points: sizes.iter().map(|&n| f(n, meth)).collect(),
             })
@@ -750,6 +829,7 @@ pub fn write_all(sweep: &Sweep, out: &Path, runs: &[Value], kind: Kind) -> anyho
         Kind::Robustness => robustness_figures(sweep, out, runs),
         Kind::Scale => scale_figures(sweep, out, runs),
         Kind::Sensitivity => sensitivity_figures(sweep, out, runs),
+        Kind::Ablation => ablation_figures(sweep, out, runs),
         Kind::Sweep => sweep_figures(sweep, out, runs),
     }
 }

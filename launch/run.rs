@@ -10,8 +10,8 @@ use clap::Args;
 use chapar_bus::Behaviour;
 use chapar_core::Scenario;
 use chapar_core::metrics::{Perf, RunResult};
+use chapar_core::runner::Simulation;
 use chapar_core::scenario::{AgentRef, Method};
-use chapar_core::sim::Simulation;
 use chapar_core::view::Scene;
 use chapar_view::{Tap, TapOutputs};
 

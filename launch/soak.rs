@@ -72,7 +72,7 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
     let started = Instant::now();
     for r in 0..args.runs {
         let mut rng = Rng::stream(args.seed, 0x50a6, u64::from(r));
-        let method = Method::ALL[r as usize % 4];
+        let method = Method::all().cycle().nth(r as usize).unwrap_or(Method::STATIC);
         let seed = args.seed.wrapping_add(u64::from(r));
         let sc = base.clone().with_overrides(Some(seed), Some(args.ticks));
         let mut agents = sc.agent_list(method);

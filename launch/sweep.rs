@@ -78,8 +78,12 @@ pub fn paper(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Result<Swe
     for (name, text) in PAPER_SCENARIOS {
         let (scenario, scenario_hash) = place_scenario(out, name, text)?;
         let (experiment, env) = name.split_once('-').unwrap_or(("exp", name));
-        let methods: &[Method] = if experiment == "exp1" { &[Method::Static, Method::Dynamic] } else { &Method::ALL };
-        for &method in methods {
+        let methods: Vec<Method> = if experiment == "exp1" {
+            vec![Method::STATIC, Method::DYNAMIC]
+        } else {
+            Method::paper_methods().collect()
+        };
+        for method in methods {
             configs.push(Config {
                 experiment: experiment.into(),
                 env: env.into(),
@@ -116,24 +120,43 @@ pub fn robustness(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Resul
             kills,
         });
     };
-    for method in Method::ALL {
+    for method in Method::paper_methods() {
         for k in ROBUSTNESS_WORKER_FAILURES {
             let kills = if k == 0 { Vec::new() } else { vec![format!("random-worker:{k}@{at}")] };
             push(format!("workers-{k}"), method, kills);
         }
     }
-    for method in [Method::Decentralized, Method::Centralized] {
+    for method in Method::paper_methods().filter(|m| m.uses_chapar()) {
         push("couriers-1".into(), method, vec![format!("courier:1@{at}")]);
         push("couriers-3".into(), method, (1..=3).map(|c| format!("courier:{c}@{at}")).collect());
     }
     // The scenario's stations in file order: 1-3 the decentralized chain, 4 the central one.
-    let middle = sc.stations_for(Method::Decentralized).nth(1).map(|s| s.id);
-    let only = sc.stations_for(Method::Centralized).next().map(|s| s.id);
+    let middle = sc.stations_for(Method::DECENTRALIZED).nth(1).map(|s| s.id);
+    let only = sc.stations_for(Method::CENTRALIZED).next().map(|s| s.id);
     if let (Some(m), Some(o)) = (middle, only) {
-        push("station-middle".into(), Method::Decentralized, vec![format!("station:{m}@{at}")]);
-        push("station-only".into(), Method::Centralized, vec![format!("station:{o}@{at}")]);
+        push("station-middle".into(), Method::DECENTRALIZED, vec![format!("station:{m}@{at}")]);
+        push("station-only".into(), Method::CENTRALIZED, vec![format!("station:{o}@{at}")]);
     }
     Ok(Sweep { name: "robustness".into(), runs, seed, ticks, configs })
+}
+
+/// The ablation study (ours, not in the paper): experiment 2's scenario under every registered
+/// method, the paper's four and ours side by side (nearest-needed shows what PAPER W5's colour
+/// and hop ordering buy).
+pub fn ablation(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Result<Sweep, Failure> {
+    let (name, text) = PAPER_SCENARIOS[4];
+    let (scenario, scenario_hash) = place_scenario(out, name, text)?;
+    let configs = Method::all()
+        .map(|method| Config {
+            experiment: "ablation".into(),
+            env: "3g3b".into(),
+            method,
+            scenario: scenario.clone(),
+            scenario_hash: scenario_hash.clone(),
+            kills: Vec::new(),
+        })
+        .collect();
+    Ok(Sweep { name: "ablation".into(), runs, seed, ticks, configs })
 }
 
 /// Swarm sizes of the scale study.
@@ -146,7 +169,7 @@ pub fn scale(out: &Path, sizes: &[u32], runs: u32, seed: u64, ticks: Option<u64>
     for &n in sizes {
         let text = crate::bench::scaled_scenario(n.max(1), ticks.unwrap_or(1000));
         let (scenario, scenario_hash) = place_scenario(out, &format!("scale-{n}"), &text)?;
-        for method in Method::ALL {
+        for method in Method::paper_methods() {
             configs.push(Config {
                 experiment: "scale".into(),
                 env: format!("n-{n}"),
@@ -276,7 +299,7 @@ pub fn sensitivity(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Resu
     let mut configs = Vec::new();
     let mut add = |env: String, text: &str| -> Result<(), Failure> {
         let (scenario, scenario_hash) = place_scenario(out, &format!("{name}_{}", env.replace('=', "_")), text)?;
-        for method in Method::ALL {
+        for method in Method::paper_methods() {
             configs.push(Config {
                 experiment: "sensitivity".into(),
                 env: env.clone(),

@@ -2,9 +2,10 @@
 //! in lockstep with one process per agent over iceoryx2 (DESIGN §"One tick"). Started by
 //! `chapar run`; prints the run's result as one JSON object on stdout.
 //!
-//! Each tick: sense, publish frame k (every agent's sensors and inbox, every message once),
-//! collect every live agent's action for tick k (an agent whose process died is failed,
-//! PAPER F1), step the world, route the radio by true positions, record events.
+//! The tick is `chapar_core::runner`'s, the same as in process: this file is its flags, the
+//! agents behind the iceoryx2 link ([`Remote`]: publish frame k — every agent's sensors and
+//! inbox, every message once — and collect every live agent's action for tick k; an agent whose
+//! process died is failed, PAPER F1), and the hooks around a tick (pacing, memory, recording).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -13,10 +14,11 @@ use std::time::{Duration, Instant};
 
 use clap::Parser;
 
-use chapar_bus::frame::{BYE_TICK, FrameParts};
+use chapar_bus::frame::BYE_TICK;
 use chapar_bus::{RunEnv, WorldLink};
 use chapar_core::Scenario;
-use chapar_core::metrics::{Detected, Detection, Perf, Recorder, RunResult};
+use chapar_core::metrics::{Perf, RunResult};
+use chapar_core::runner::{AgentSet, Answers, Frame, Hooks, Runner};
 use chapar_core::scenario::Method;
 use chapar_core::view::Scene;
 use chapar_core::world::{Action, Delivery, World};
@@ -234,10 +236,124 @@ fn cpu_seconds() -> f64 {
     (t(11) + t(12)) / 100.0
 }
 
+/// The agents as the world-server sees them: one OS process each, behind the iceoryx2 link.
+struct Remote(WorldLink);
+
+impl AgentSet for Remote {
+    type Error = anyhow::Error;
+
+    fn exchange(
+        &mut self,
+        frame: &Frame<'_>,
+        actions: &mut [Action],
+        got: &mut [bool],
+        until: Option<Instant>,
+    ) -> anyhow::Result<Answers> {
+        self.0.publish(frame)?;
+        Ok(self.0.collect(frame.tick, frame.alive, actions, got, until)?)
+    }
+
+    fn kill(&mut self, i: usize) -> anyhow::Result<bool> {
+        Ok(self.0.kill(i)?)
+    }
+
+    fn finish(&mut self, frame: &Frame<'_>) -> anyhow::Result<()> {
+        self.0.publish(frame)?;
+        let n = frame.alive.len();
+        let _ = self.0.collect(BYE_TICK, frame.alive, &mut vec![Action::default(); n], &mut vec![false; n], None)?;
+        Ok(())
+    }
+}
+
+/// What the world-server does around each tick: stop when chapar is gone, pace for a viewer,
+/// sample the agents' memory mid-run, record, time the tick.
+struct ServerHooks {
+    pacer: Pacer,
+    pace_rx: std::sync::mpsc::Receiver<f64>,
+    tap: Option<Tap>,
+    pids: Vec<(String, i32)>,
+    pid_rx: std::sync::mpsc::Receiver<(String, i32)>,
+    sample_at: u64,
+    memory: (f64, f64),
+    tick_start: Instant,
+    tick_us: Vec<f64>,
+}
+
+impl Hooks<anyhow::Error> for ServerHooks {
+    fn before_tick(&mut self, tick: u64) -> anyhow::Result<()> {
+        if chapar_bus::process::parent_gone() {
+            return Err(anyhow::anyhow!("chapar is gone"));
+        }
+        let tap = &mut self.tap;
+        self.pacer.wait(&self.pace_rx, &mut || {
+            if let Some(tap) = tap.as_mut() {
+                let _ = tap.flush();
+            }
+        })?;
+        self.tick_start = Instant::now();
+        if tick == self.sample_at {
+            self.memory = self.sample_memory();
+        }
+        Ok(())
+    }
+
+    fn observe(&mut self, world: &World, delivery: &Delivery) -> anyhow::Result<()> {
+        if let Some(tap) = self.tap.as_mut() {
+            let mut snap = tap.blank();
+            snap.capture(world, delivery);
+            tap.send(snap).map_err(|e| anyhow::anyhow!("recording: {e}"))?;
+        }
+        Ok(())
+    }
+
+    fn after_tick(&mut self, _tick: u64) -> anyhow::Result<()> {
+        self.tick_us.push(self.tick_start.elapsed().as_secs_f64() * 1e6);
+        Ok(())
+    }
+}
+
+impl ServerHooks {
+    /// Mean resident and proportional set size of the agents' processes now (MB).
+    fn sample_memory(&mut self) -> (f64, f64) {
+        self.pids.extend(self.pid_rx.try_iter());
+        let samples: Vec<(f64, f64)> = self.pids.iter().filter_map(|(_, pid)| memory_mb(*pid)).collect();
+        if samples.is_empty() {
+            return (0.0, 0.0);
+        }
+        let k = samples.len() as f64;
+        (samples.iter().map(|m| m.0).sum::<f64>() / k, samples.iter().map(|m| m.1).sum::<f64>() / k)
+    }
+}
+
+/// The IPC floor: the same frame size and lockstep barrier as a run, nothing computed (the
+/// same hooks: pacing, the memory sample, timing).
+fn floor_loop(link: &mut WorldLink, n: usize, ticks: u64, hooks: &mut ServerHooks) -> anyhow::Result<()> {
+    let sensors = vec![
+        chapar_core::world::Sensors {
+            tick: 0,
+            proximity_m: [0.0; 8],
+            ground: None,
+            gps_m: [0.0; 2],
+            compass_rad: 0.0,
+            energy_ticks: 0.0
+        };
+        n
+    ];
+    let (alive, delivery) = (vec![true; n], Delivery::default());
+    let (mut actions, mut got) = (vec![Action::default(); n], vec![false; n]);
+    for tick in 0..ticks {
+        hooks.before_tick(tick)?;
+        link.publish(&Frame { tick, over: false, sensors: &sensors, alive: &alive, delivery: &delivery })?;
+        let _ = link.collect(tick, &alive, &mut actions, &mut got, None)?;
+        hooks.after_tick(tick)?;
+    }
+    link.publish(&Frame { tick: ticks, over: true, sensors: &sensors, alive: &alive, delivery: &delivery })?;
+    let _ = link.collect(BYE_TICK, &alive, &mut actions, &mut got, None)?;
+    Ok(())
+}
+
 fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow::Result<RunResult> {
-    let (timeout, realtime, floor) = (opts.timeout, opts.realtime, opts.floor);
-    let mut world = World::new(Arc::clone(&sc), method);
-    let mut recorder = Recorder::new(&world);
+    let world = World::new(Arc::clone(&sc), method);
     let agents: Vec<_> = world.agents().iter().map(|a| a.agent).collect();
     let n = agents.len();
     let mut link = WorldLink::create(env, &agents)?;
@@ -254,7 +370,7 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
     }
     // The launcher writes "NODE PID" lines on our stdin as it starts the agents.
     // A live viewer's launcher also writes "pace TICKS_PER_S" lines.
-    let (tx, rx) = std::sync::mpsc::channel::<(String, i32)>();
+    let (tx, pid_rx) = std::sync::mpsc::channel::<(String, i32)>();
     let (pace_tx, pace_rx) = std::sync::mpsc::channel::<f64>();
     std::thread::spawn(move || {
         for line in std::io::stdin().lines().map_while(Result::ok) {
@@ -271,7 +387,7 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
             }
         }
     });
-    let mut tap = if opts.record.is_some() || opts.live {
+    let tap = if opts.record.is_some() || opts.live {
         let outputs = TapOutputs { record: opts.record.clone(), live: opts.live };
         Some(Tap::start(&Scene::of(&world), outputs).map_err(|e| anyhow::anyhow!("recording: {e}"))?)
     } else {
@@ -280,164 +396,57 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
     let mut pacer = Pacer { pace: None, next: Instant::now() };
     pacer.set(opts.pace.unwrap_or(f64::INFINITY));
     let pids = std::cell::RefCell::new(Vec::new());
-    let never_joined = link.wait_for_agents(timeout, &|| {
-        let new: Vec<(String, i32)> = rx.try_iter().collect();
+    let never_joined = link.wait_for_agents(opts.timeout, &|| {
+        let new: Vec<(String, i32)> = pid_rx.try_iter().collect();
         pids.borrow_mut().extend(new.iter().cloned());
         new
     })?;
     let startup_s = opts.process_start.elapsed().as_secs_f64();
-    let mut detections = Vec::new();
-    let mut detected = |i: usize, tick: u64, how: Detected| {
-        let unix_ms = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0.0, |d| d.as_secs_f64() * 1000.0);
-        detections.push(Detection { target: agents[i].to_string(), tick, how, unix_ms });
+    let ticks = sc.framework.run_ticks;
+    let mut hooks = ServerHooks {
+        pacer,
+        pace_rx,
+        tap,
+        pids: pids.into_inner(),
+        pid_rx,
+        sample_at: ticks / 2,
+        memory: (0.0, 0.0),
+        tick_start: Instant::now(),
+        tick_us: Vec::with_capacity(ticks as usize),
     };
-    for &i in &never_joined {
-        tracing::warn!(agent = %agents[i], "agent died before it joined; it fails at tick 0");
-        world.fail(i, false);
-        detected(i, 0, Detected::BeforeJoining);
-    }
     let start = Instant::now();
     let cpu_start = cpu_seconds();
-    let mut tick_us = Vec::with_capacity(sc.framework.run_ticks as usize);
-    let mut memory = (0.0, 0.0);
-    let floor_sensors = vec![
-        chapar_core::world::Sensors {
-            tick: 0,
-            proximity_m: [0.0; 8],
-            ground: None,
-            gps_m: [0.0; 2],
-            compass_rad: 0.0,
-            energy_ticks: 0.0
-        };
-        n
-    ];
-    let mut sensors = Vec::with_capacity(n);
-    let mut delivery = Delivery::default();
-    let mut actions = vec![Action::default(); n];
-    // Each agent's answer is decoded straight into actions[i], reusing its message buffer, so
-    // a steady-state tick allocates nothing.
-    let mut got = vec![false; n];
-    let mut alive = vec![true; n];
-    let period = Duration::from_secs_f64(sc.framework.control_period_s);
-    for tick in 0..sc.framework.run_ticks {
-        if chapar_bus::process::parent_gone() {
-            return Err(anyhow::anyhow!("chapar is gone"));
+    let mut result = if opts.floor {
+        floor_loop(&mut link, n, ticks, &mut hooks)?;
+        let mut r = Runner::with_agents(world, Remote(link)).result();
+        r.ticks = ticks;
+        r.mode = "floor".into();
+        r
+    } else {
+        let mut runner = Runner::with_agents(world, Remote(link));
+        if opts.realtime {
+            runner = runner.realtime();
         }
-        pacer.wait(&pace_rx, &mut || {
-            if let Some(tap) = tap.as_mut() {
-                let _ = tap.flush();
-            }
-        })?;
-        let tick_start = Instant::now();
-        if tick == sc.framework.run_ticks / 2 {
-            pids.borrow_mut().extend(rx.try_iter());
-            let samples: Vec<(f64, f64)> = pids.borrow().iter().filter_map(|(_, pid)| memory_mb(*pid)).collect();
-            if !samples.is_empty() {
-                let k = samples.len() as f64;
-                memory = (samples.iter().map(|m| m.0).sum::<f64>() / k, samples.iter().map(|m| m.1).sum::<f64>() / k);
-            }
+        for i in never_joined {
+            tracing::warn!(agent = %agents[i], "agent died before it joined; it fails at tick 0");
+            runner.fail_before_joining(i);
         }
-        if floor {
-            // The IPC floor: the same frame size and barrier, nothing computed.
-            link.publish(&FrameParts {
-                tick,
-                over: false,
-                sensors: &floor_sensors,
-                alive: &alive,
-                delivery: &delivery,
-            })?;
-            let _ = link.collect(tick, &alive, &mut actions, &mut got, None)?;
-            tick_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
-            continue;
-        }
-        let until = realtime.then(|| start + period * (tick as u32 + 1));
-        world.sense_all(&mut sensors);
-        for (a, b) in alive.iter_mut().zip(world.bodies()) {
-            *a = b.alive;
-        }
-        link.publish(&FrameParts { tick, over: false, sensors: &sensors, alive: &alive, delivery: &delivery })?;
-        let collected = link.collect(tick, &alive, &mut actions, &mut got, until)?;
-        for &i in &collected.dead {
-            tracing::warn!(agent = %agents[i], tick, "agent failed (process gone)");
-            world.fail(i, false);
-            detected(i, tick, Detected::Dead);
-        }
-        for &i in &collected.hung {
-            tracing::warn!(agent = %agents[i], tick, "agent failed (alive, silent past the reply deadline)");
-            world.fail(i, false);
-            detected(i, tick, Detected::Silent);
-        }
-        world.count_invalid(collected.invalid);
-        for (a, &fresh) in actions.iter_mut().zip(&got) {
-            if fresh {
-                continue;
-            } else if realtime {
-                // Real time: a late agent keeps its last command (but says nothing new).
-                a.message = None;
-                a.found_spot = false;
-                a.invalid_rx = 0;
-            } else {
-                *a = Action::default();
-            }
-        }
-        if realtime && let Some(u) = until {
-            std::thread::sleep(u.saturating_duration_since(Instant::now()));
-        }
-        world.step(&actions, &mut delivery);
-        if let Some(tap) = tap.as_mut() {
-            let mut snap = tap.blank();
-            snap.capture(&world, &delivery);
-            tap.send(snap).map_err(|e| anyhow::anyhow!("recording: {e}"))?;
-        }
-        // Planned failures: the world has failed the body this tick (as in process); now the
-        // process dies for real, before it sees another frame.
-        let doomed: Vec<usize> = world.planned_at(tick).collect();
-        for i in doomed {
-            if !link.kill(i)? {
-                tracing::warn!(agent = %agents[i], tick, "planned kill: the process was already gone");
-            }
-        }
-        recorder.absorb(&mut world);
-        tick_us.push(tick_start.elapsed().as_secs_f64() * 1e6);
-    }
+        runner.run_until(ticks, &mut hooks)?;
+        let mut r = runner.finish()?;
+        r.mode = if opts.realtime { "multi-process-realtime" } else { "multi-process" }.into();
+        r
+    };
     let wall_s = start.elapsed().as_secs_f64();
     let cpu_s = cpu_seconds() - cpu_start;
-    // The last frame says "over"; wait for every live agent's goodbye so none is left reading.
-    world.sense_all(&mut sensors);
-    for (a, b) in alive.iter_mut().zip(world.bodies()) {
-        *a = b.alive;
-    }
-    link.publish(&FrameParts {
-        tick: world.tick(),
-        over: true,
-        sensors: &sensors,
-        alive: &alive,
-        delivery: &delivery,
-    })?;
-    let _ = link.collect(BYE_TICK, &alive, &mut actions, &mut got, None)?;
-    let mut result = recorder.finish(&world, method);
-    result.mode = if floor {
-        "floor"
-    } else if realtime {
-        "multi-process-realtime"
-    } else {
-        "multi-process"
-    }
-    .into();
-    if floor {
-        result.ticks = sc.framework.run_ticks;
-    }
     result.perf = Perf {
         startup_s,
-        agent_rss_mb: memory.0,
-        agent_pss_mb: memory.1,
+        agent_rss_mb: hooks.memory.0,
+        agent_pss_mb: hooks.memory.1,
         world_cpu_pct: 100.0 * cpu_s / wall_s.max(1e-9),
-        detections,
-        ..Perf::from_ticks(wall_s, sc.framework.run_ticks, &mut tick_us)
+        detections: std::mem::take(&mut result.perf.detections),
+        ..Perf::from_ticks(wall_s, ticks, &mut hooks.tick_us)
     };
-    if let Some(tap) = tap {
+    if let Some(tap) = hooks.tap {
         let json = serde_json::to_string(&result).ok();
         tap.finish(json.as_deref()).map_err(|e| anyhow::anyhow!("recording: {e}"))?;
     }

@@ -16,7 +16,7 @@
 //! Action: `tick u64 | left f64 | right f64 | status u8 | found u8 | invalid u16 | len u32 (u32::MAX: none) | color u32 (0 none, 1 + code) | trip u8 (0 none, 1 spot, 2 charger, 3 station) | abandon u8 (0 none, 1 redirected, 2 deadline) | 0 u16 | goal x f64 | goal y f64 | payload`.
 
 use chapar_core::scenario::{AgentRef, Color, Role};
-use chapar_core::world::{Abandon, Action, Delivery, InboxSource, MsgRef, Sensors, Status, Trip, TripKind};
+use chapar_core::world::{Abandon, Action, InboxSource, MsgRef, Sensors, Status, Trip, TripKind};
 
 pub const FRAME_MAGIC: u32 = 0x4348_4652;
 pub const FRAME_VERSION: u16 = 1;
@@ -89,38 +89,36 @@ fn role_of(c: u8) -> Result<Role, WireError> {
     }
 }
 
-/// What goes into one frame.
-#[derive(Debug, Clone, Copy)]
-pub struct FrameParts<'a> {
-    pub tick: u64,
-    pub over: bool,
-    pub sensors: &'a [Sensors],
-    pub alive: &'a [bool],
-    pub delivery: &'a Delivery,
+/// What goes into one frame: the runner's frame of the tick.
+pub use chapar_core::runner::Frame as FrameParts;
+
+/// A frame's byte layout: its size and its encoding.
+pub trait FrameLayout {
+    /// The size of the encoded frame.
+    fn len(&self) -> usize;
+    fn is_empty(&self) -> bool {
+        false
+    }
+    /// Encode into `buf`, which must be exactly `self.len()` bytes.
+    fn write(&self, buf: &mut [u8]);
 }
 
-impl FrameParts<'_> {
-    fn inbox_entries(&self) -> usize {
-        (0..self.sensors.len()).map(|i| self.delivery.inbox.get(i).map_or(0, Vec::len)).sum()
-    }
+fn inbox_entries(f: &FrameParts<'_>) -> usize {
+    (0..f.sensors.len()).map(|i| f.delivery.inbox.get(i).map_or(0, Vec::len)).sum()
+}
 
-    /// The size of the encoded frame.
-    pub fn len(&self) -> usize {
+impl FrameLayout for FrameParts<'_> {
+    fn len(&self) -> usize {
         HEADER
             + self.sensors.len() * AGENT_REC
-            + 4 * self.inbox_entries()
+            + 4 * inbox_entries(self)
             + self.delivery.messages.len() * MSG_REC
             + self.delivery.messages.iter().map(|m| m.bytes.len()).sum::<usize>()
     }
 
-    pub fn is_empty(&self) -> bool {
-        false
-    }
-
-    /// Encode into `buf`, which must be exactly `self.len()` bytes.
-    pub fn write(&self, buf: &mut [u8]) {
+    fn write(&self, buf: &mut [u8]) {
         let n = self.sensors.len();
-        let entries = self.inbox_entries();
+        let entries = inbox_entries(self);
         let m = self.delivery.messages.len();
         put_u32(buf, 0, FRAME_MAGIC);
         put_u16(buf, 4, FRAME_VERSION);
@@ -404,7 +402,7 @@ pub fn read_action_into(buf: &[u8], out: &mut Action, spare: &mut Vec<u8>) -> Re
 #[cfg(test)]
 mod tests {
     use super::*;
-    use chapar_core::world::{Inbox, Message};
+    use chapar_core::world::{Delivery, Inbox, Message};
 
     fn sensors(i: usize) -> Sensors {
         Sensors {

@@ -38,7 +38,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use chapar_core::scenario::AgentRef;
 use chapar_core::world::Action;
 
-use crate::frame::{self, BYE_TICK, FrameParts, FrameView, HELLO_TICK};
+use crate::frame::{self, BYE_TICK, FrameLayout, FrameParts, FrameView, HELLO_TICK};
 
 type Svc = ipc::Service;
 
@@ -278,17 +278,7 @@ fn action_service(env: &RunEnv, node: &Node<Svc>, agent: AgentRef) -> Result<Pub
 }
 
 /// What the world learns while collecting one tick's actions.
-#[derive(Debug, Default)]
-pub struct Collected {
-    /// Agents found dead (their process is gone), by index.
-    pub dead: Vec<usize>,
-    /// Agents alive but silent past the reply deadline, by index.
-    pub hung: Vec<usize>,
-    /// Actions that did not decode (replaced by "do nothing").
-    pub invalid: u64,
-    /// Agents that had not answered by the deadline (real-time mode), by index.
-    pub late: Vec<usize>,
-}
+pub type Collected = chapar_core::runner::Answers;
 
 /// The world-server's end of the bus.
 pub struct WorldLink {

@@ -26,7 +26,7 @@ const TICKS: u64 = 1300;
 fn the_lockstep_loop_allocates_only_iceoryx2s_sample_loans() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper/exp2-3g3b.toml");
     let sc = Arc::new(Scenario::load(std::path::Path::new(path)).expect("loads").with_overrides(None, Some(TICKS)));
-    let method = Method::Decentralized;
+    let method = Method::DECENTRALIZED;
     let run = format!("talloc{:x}", std::process::id());
     RunEnv::wipe(&run);
     let mut world = World::new(Arc::clone(&sc), method);

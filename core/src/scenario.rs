@@ -39,57 +39,7 @@ impl Color {
     }
 }
 
-/// The four task-allocation methods of the paper.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    /// Method 1, static communication-based (PAPER W1, PAPER W2, PAPER W3, PAPER W4, PAPER W5,
-    /// PAPER W6, PAPER W7, PAPER W8).
-    Static,
-    /// Method 2, dynamic: colors re-drawn from the table (PAPER D1).
-    Dynamic,
-    /// Method 3, decentralized Chapar: couriers and chained stations (PAPER C1, PAPER C2, PAPER C3).
-    Decentralized,
-    /// Method 4, centralized Chapar: one arena-wide station (PAPER K1, PAPER K2).
-    Centralized,
-}
-
-impl Method {
-    pub const ALL: [Method; 4] = [Method::Static, Method::Dynamic, Method::Decentralized, Method::Centralized];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::Static => "static",
-            Method::Dynamic => "dynamic",
-            Method::Decentralized => "decentralized",
-            Method::Centralized => "centralized",
-        }
-    }
-
-    /// Do couriers and stations take part (methods 3 and 4)?
-    pub fn uses_chapar(self) -> bool {
-        matches!(self, Method::Decentralized | Method::Centralized)
-    }
-}
-
-impl fmt::Display for Method {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Method {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "static" | "1" => Ok(Method::Static),
-            "dynamic" | "2" => Ok(Method::Dynamic),
-            "decentralized" | "3" => Ok(Method::Decentralized),
-            "centralized" | "4" => Ok(Method::Centralized),
-            _ => Err(format!("unknown method `{s}` (expected static, dynamic, decentralized or centralized)")),
-        }
-    }
-}
+pub use crate::method::Method;
 
 /// How workers get their initial foraging color (PAPER E5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -1085,7 +1035,7 @@ impl Validator<'_> {
 
         let m = &raw.method;
         let method = MethodParams {
-            method: m.name.unwrap_or(Method::Static),
+            method: m.name.unwrap_or(Method::STATIC),
             hop_category_width: self.at_least(
                 "method.hop_category_width",
                 m.hop_category_width.unwrap_or(defaults::HOP_CATEGORY_WIDTH),

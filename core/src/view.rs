@@ -173,7 +173,7 @@ mod tests {
     use std::sync::Arc;
 
     use super::*;
-    use crate::sim::Simulation;
+    use crate::runner::Simulation;
 
     fn scenario() -> Arc<Scenario> {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper/exp2-3g3b.toml");
@@ -182,7 +182,7 @@ mod tests {
 
     #[test]
     fn snapshots_show_the_worlds_truth() {
-        let mut sim = Simulation::new(scenario(), Method::Decentralized);
+        let mut sim = Simulation::new(scenario(), Method::DECENTRALIZED);
         let scene = Scene::of(sim.world());
         assert_eq!(scene.agents.len(), sim.world().agents().len());
         let mut snap = Snapshot::default();
@@ -212,7 +212,7 @@ mod tests {
 
     #[test]
     fn a_failure_is_marked_in_its_tick() {
-        let mut sim = Simulation::new(scenario(), Method::Static);
+        let mut sim = Simulation::new(scenario(), Method::STATIC);
         let mut snap = Snapshot::default();
         sim.step_with(|w, d| snap.capture(w, d));
         assert!(snap.faults.is_empty());

@@ -8,6 +8,7 @@ use counting::allocations;
 use chapar_core::Scenario;
 use chapar_core::controller::Agent;
 use chapar_core::metrics::Recorder;
+use chapar_core::runner::Simulation;
 use chapar_core::scenario::Method;
 use chapar_core::world::{Action, Delivery, World};
 
@@ -18,7 +19,7 @@ use chapar_core::world::{Action, Delivery, World};
 #[test]
 fn a_steady_state_tick_allocates_nothing() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper/exp2-3g3b.toml");
-    for m in Method::ALL {
+    for m in Method::all() {
         let sc = Arc::new(Scenario::load(std::path::Path::new(path)).expect("loads").with_overrides(None, Some(3000)));
         let mut world = World::new(Arc::clone(&sc), m);
         let mut agents: Vec<Agent> = world.agents().iter().map(|a| Agent::new(&sc, m, a.agent)).collect();
@@ -51,6 +52,23 @@ fn a_steady_state_tick_allocates_nothing() {
         );
         assert_eq!(world_allocs, 0, "{m:?}: allocations by the world in 500 steady-state ticks");
         assert_eq!(controller_allocs, 0, "{m:?}: allocations by the controllers in 500 steady-state ticks");
+    }
+}
+
+/// The same through the runner that both runtimes use: a whole tick of [`Simulation::step`]
+/// (the frame, the exchange with the controllers, settling, planned kills, recording)
+/// allocates nothing in steady state.
+#[test]
+fn a_steady_state_tick_of_the_runner_allocates_nothing() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper/exp2-3g3b.toml");
+    for m in Method::all() {
+        let sc = Arc::new(Scenario::load(std::path::Path::new(path)).expect("loads").with_overrides(None, Some(3000)));
+        let mut sim = Simulation::new(sc, m);
+        sim.run(Some(800));
+        let before = allocations();
+        sim.run(Some(1300));
+        assert_eq!(allocations() - before, 0, "{m:?}: allocations in 500 steady-state ticks of the runner");
+        assert!(sim.result().radio.broadcasts > 100, "{m:?}: the radio carried traffic");
     }
 }
 

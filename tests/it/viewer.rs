@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 use serde_json::{Value, json};
 
 use chapar_core::Scenario;
+use chapar_core::runner::Simulation;
 use chapar_core::scenario::Method;
-use chapar_core::sim::Simulation;
 use chapar_core::view::Snapshot;
 use chapar_view::Recording;
 
@@ -48,7 +48,7 @@ fn a_recording_holds_the_runs_true_poses_in_both_runtimes() {
     // And they are the world's true poses: step the same run here and compare every tick.
     let mut sc = Scenario::load(&repo(PAPER)).expect("scenario").with_overrides(None, Some(400));
     sc.add_fault("robot:3@150").expect("fault spec");
-    let mut sim = Simulation::new(Arc::new(sc), Method::Decentralized);
+    let mut sim = Simulation::new(Arc::new(sc), Method::DECENTRALIZED);
     let mut snap = Snapshot::default();
     for recorded in &a.ticks {
         sim.step_with(|w, d| snap.capture(w, d));

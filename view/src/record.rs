@@ -421,8 +421,8 @@ mod tests {
     use std::sync::Arc;
 
     use chapar_core::Scenario;
+    use chapar_core::runner::Simulation;
     use chapar_core::scenario::Method;
-    use chapar_core::sim::Simulation;
 
     use super::*;
 
@@ -430,7 +430,7 @@ mod tests {
     fn a_recording_reads_back_as_it_was_written() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper/exp2-3g3b.toml");
         let sc = Arc::new(Scenario::load(Path::new(path)).expect("paper scenario").with_overrides(Some(4), Some(300)));
-        let mut sim = Simulation::new(sc, Method::Decentralized);
+        let mut sim = Simulation::new(sc, Method::DECENTRALIZED);
         let dir = tempfile::tempdir().expect("temp dir");
         let file = dir.path().join("r.mcap");
         let scene = Scene::of(sim.world());
@@ -458,7 +458,7 @@ mod tests {
     fn record_run(file: &Path, ticks: u64) -> (Tap, Vec<Snapshot>) {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper/exp2-3g3b.toml");
         let sc = Arc::new(Scenario::load(Path::new(path)).expect("paper scenario").with_overrides(None, Some(ticks)));
-        let mut sim = Simulation::new(sc, Method::Centralized);
+        let mut sim = Simulation::new(sc, Method::CENTRALIZED);
         let mut tap = Tap::start(&Scene::of(sim.world()), TapOutputs { record: Some(file.to_path_buf()), live: false })
             .expect("tap");
         let mut written = Vec::new();

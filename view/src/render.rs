@@ -346,7 +346,7 @@ mod tests {
     fn pixels_show_spots_and_robots_where_they_are() {
         let scene = Scene {
             name: "t".into(),
-            method: Method::Static,
+            method: Method::STATIC,
             seed: 1,
             run_ticks: 10,
             control_period_s: 0.1,
@@ -407,7 +407,7 @@ mod tests {
         let layout = Layout::new(rect(0.0, 0.0, 1.0, 1.0), 200);
         let scene = Scene {
             name: "t".into(),
-            method: Method::Static,
+            method: Method::STATIC,
             seed: 1,
             run_ticks: 1,
             control_period_s: 0.1,

@@ -38,7 +38,7 @@ impl CourierParams {
     pub fn new(sc: &Scenario, method: Method, id: u16) -> Self {
         CourierParams {
             id,
-            periodic_visits: method == Method::Decentralized,
+            periodic_visits: method.rules().chapar().is_some_and(|c| c.periodic_visits),
             visit_period_ticks: sc.method.courier_visit_period_ticks,
             visit_phase: if sc.method.courier_visit_stagger {
                 let period = sc.method.courier_visit_period_ticks;

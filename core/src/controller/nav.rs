@@ -296,7 +296,7 @@ count = {n}
     /// gets there within `max` ticks.
     fn ticks_to(start: [f64; 2], heading: f64, goal: [f64; 2], max: u64) -> Option<u64> {
         let sc = walled(1);
-        let mut world = World::new(Arc::clone(&sc), Method::Static);
+        let mut world = World::new(Arc::clone(&sc), Method::STATIC);
         world.place(0, Vec2::new(start[0], start[1]), heading);
         let drive = drive_of(&sc);
         let mut nav = Navigator::default();

@@ -4,8 +4,8 @@ use std::sync::Arc;
 
 use super::*;
 use crate::geometry::Vec2;
+use crate::runner::Simulation;
 use crate::scenario::Color;
-use crate::sim::Simulation;
 use crate::table::Row;
 use crate::world::Status;
 use crate::world::{Trip, TripKind};
@@ -81,7 +81,7 @@ fn m2_survey_estimates_center_within_5cm_and_capacity_exactly() {
     .enumerate()
     {
         let sc = scenario(&ONE_SPOT.replace("seed = 5", &format!("seed = {k}")));
-        let mut sim = Simulation::new(sc, Method::Static);
+        let mut sim = Simulation::new(sc, Method::STATIC);
         place(&mut sim, 0, [x, y], heading);
         let done = drive_until(&mut sim, 400, |s| !worker(s, 0).table.is_empty());
         assert!(done, "case {k}: the survey never finished");
@@ -98,7 +98,7 @@ fn m2_survey_estimates_center_within_5cm_and_capacity_exactly() {
 #[test]
 fn m2_finding_a_spot_is_announced_where_it_is() {
     let sc = scenario(ONE_SPOT);
-    let mut sim = Simulation::new(sc, Method::Static);
+    let mut sim = Simulation::new(sc, Method::STATIC);
     place(&mut sim, 0, [1.36, 1.5], 0.0);
     sim.run(Some(200));
     let r = sim.result();
@@ -195,7 +195,7 @@ fn w5_sort_color_then_hop_category_then_distance() {
 #[test]
 fn w5_decision_walks_to_the_first_spot_that_still_needs_robots() {
     let sc = scenario(TWO_SPOTS);
-    let mut sim = Simulation::new(sc, Method::Static);
+    let mut sim = Simulation::new(sc, Method::STATIC);
     sim.world_mut().place(0, Vec2::new(1.5, 0.5), 0.0);
     let mut full = green(1.5, 1.5, 0, 0);
     full.deployed = 3;
@@ -215,7 +215,7 @@ fn w5_decision_walks_to_the_first_spot_that_still_needs_robots() {
 fn w6_takes_a_new_spot_of_its_color_on_the_way() {
     // The worker knows only the far spot; the near one lies on its straight path.
     let sc = scenario(&TWO_SPOTS.replace("center_m = [2.5, 1.5]", "center_m = [2.6, 1.5]"));
-    let mut sim = Simulation::new(sc, Method::Static);
+    let mut sim = Simulation::new(sc, Method::STATIC);
     sim.world_mut().place(0, Vec2::new(0.6, 1.5), 0.0);
     if let Agent::Worker(w) = &mut sim.agents_mut()[0] {
         w.table = table_of(&[green(2.6, 1.5, 0, 0)]);
@@ -230,7 +230,7 @@ fn w6_takes_a_new_spot_of_its_color_on_the_way() {
 #[test]
 fn w7_gives_up_a_spot_that_filled_before_arrival_and_decides_again() {
     let sc = scenario(TWO_SPOTS);
-    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(worker_params(&sc, Method::STATIC), Color::Green, Rng::stream(1, 2, 3));
     w.table = table_of(&[green(1.5, 1.5, 0, 0), green(2.5, 1.5, 1, 0)]);
     let pos = [0.5, 1.5];
     let mut tick = 0;
@@ -257,7 +257,7 @@ fn w7_gives_up_a_spot_that_filled_before_arrival_and_decides_again() {
 fn w7_after_the_attempt_limit_returns_to_the_nest_and_recharges() {
     // Nothing in the table: every decision fails; after 3 the worker goes home.
     let sc = scenario(format!("{TWO_SPOTS}\n[method]\ndecision_attempts = 3\n").as_str());
-    let mut sim = Simulation::new(sc, Method::Static);
+    let mut sim = Simulation::new(sc, Method::STATIC);
     sim.world_mut().place(0, Vec2::new(0.4, 2.6), 0.0);
     let seen = status_changes(&mut sim, 600);
     let returning = seen.iter().position(|&s| s == Status::Returning).expect("returns after the attempts");
@@ -266,7 +266,7 @@ fn w7_after_the_attempt_limit_returns_to_the_nest_and_recharges() {
     assert!(seen[charging + 1..].contains(&Status::Foraging), "forages again after recharging: {seen:?}");
     // On its way home it announces a trip to the charger (the world judges it).
     let sc = scenario(format!("{TWO_SPOTS}\n[method]\ndecision_attempts = 3\n").as_str());
-    let mut sim = Simulation::new(sc, Method::Static);
+    let mut sim = Simulation::new(sc, Method::STATIC);
     sim.world_mut().place(0, Vec2::new(0.4, 2.6), 0.0);
     while worker(&sim, 0).status() != Status::Returning {
         sim.step();
@@ -277,7 +277,7 @@ fn w7_after_the_attempt_limit_returns_to_the_nest_and_recharges() {
 #[test]
 fn w4_records_other_color_spots_and_keeps_searching() {
     let sc = scenario(&ONE_SPOT.replace("color = \"green\"", "color = \"black\""));
-    let mut sim = Simulation::new(sc, Method::Static);
+    let mut sim = Simulation::new(sc, Method::STATIC);
     sim.world_mut().place(0, Vec2::new(1.36, 1.5), 0.0);
     sim.run(Some(120));
     let w = worker(&sim, 0);
@@ -304,7 +304,7 @@ fn d1_redraw_follows_table_ratios() {
 fn d1_dynamic_workers_redraw_every_period_static_ones_never() {
     let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 1\nforaging_threshold_ticks = 1000"));
     let all_black = table_of(&[black(0.5, 0.5, 0, 0), black(2.5, 0.5, 0, 0)]);
-    for (method, expect) in [(Method::Dynamic, Color::Black), (Method::Static, Color::Green)] {
+    for (method, expect) in [(Method::DYNAMIC, Color::Black), (Method::STATIC, Color::Green)] {
         let mut w = Worker::new(worker_params(&sc, method), Color::Green, Rng::stream(1, 2, 3));
         w.table = all_black.clone();
         for t in 0..99 {
@@ -322,7 +322,7 @@ fn d1_the_redraw_is_not_skipped_while_surveying() {
     // measuring is foraging (PAPER E6), and the re-draw happens then.
     let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 1\nforaging_threshold_ticks = 1000"));
     let all_black = table_of(&[black(0.5, 0.5, 0, 0), black(2.5, 0.5, 0, 0)]);
-    for (method, expect) in [(Method::Dynamic, Color::Black), (Method::Static, Color::Green)] {
+    for (method, expect) in [(Method::DYNAMIC, Color::Black), (Method::STATIC, Color::Green)] {
         let mut w = Worker::new(worker_params(&sc, method), Color::Green, Rng::stream(1, 2, 3));
         w.table = all_black.clone();
         for t in 0..95 {
@@ -340,7 +340,7 @@ fn d1_the_redraw_is_not_skipped_while_surveying() {
 #[test]
 fn m4_workers_flood_their_table_periodically() {
     let sc = scenario(ONE_SPOT);
-    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(worker_params(&sc, Method::STATIC), Color::Green, Rng::stream(1, 2, 3));
     let silent = (0..8).filter(|&t| w.step(&sensors(t, [2.5, 2.5]), Inbox::EMPTY).message.is_some()).count();
     assert_eq!(silent, 0, "nothing to flood with an empty table");
     w.table = table_of(&[green(1.5, 1.5, 0, 0)]);
@@ -357,7 +357,7 @@ fn m4_workers_flood_their_table_periodically() {
 fn m3_tables_spread_hop_by_hop_through_the_radio() {
     // Three workers in a line, 0.4 m apart (range 0.5): the first knows a spot.
     let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 3\nforaging_threshold_ticks = 1000"));
-    let mut sim = Simulation::new(sc, Method::Static);
+    let mut sim = Simulation::new(sc, Method::STATIC);
     for (i, x) in [0.5, 0.9, 1.3].into_iter().enumerate() {
         sim.world_mut().place(i, Vec2::new(x, 2.6), 0.0);
     }
@@ -380,7 +380,7 @@ fn c2_courier_heads_for_the_nearest_station_on_a_new_row() {
     let sc = scenario(&format!(
         "{ONE_SPOT}\n[couriers]\ncount = 1\n[[stations]]\ncenter_m = [0.5, 0.5]\nrange_m = 1.0\nmethods = [\"decentralized\", \"centralized\"]\n[[stations]]\ncenter_m = [2.5, 2.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n"
     ));
-    for method in [Method::Decentralized, Method::Centralized] {
+    for method in [Method::DECENTRALIZED, Method::CENTRALIZED] {
         let mut c = Courier::new(CourierParams::new(&sc, method, 1), Rng::stream(1, 2, 3));
         c.step(&sensors(1, [2.0, 2.0]), Inbox::EMPTY);
         assert!(!c.heading_to_station());
@@ -395,7 +395,7 @@ fn c2_method_3_couriers_visit_periodically_k2_method_4_ones_do_not() {
     let sc = scenario(&format!(
         "{ONE_SPOT}\n[couriers]\ncount = 1\n[[stations]]\ncenter_m = [0.5, 0.5]\nrange_m = 1.0\nmethods = [\"decentralized\", \"centralized\"]\n"
     ));
-    for (method, expect) in [(Method::Decentralized, true), (Method::Centralized, false)] {
+    for (method, expect) in [(Method::DECENTRALIZED, true), (Method::CENTRALIZED, false)] {
         let mut c = Courier::new(CourierParams::new(&sc, method, 1), Rng::stream(1, 2, 3));
         let period = sc.method.courier_visit_period_ticks;
         for t in 1..=period {
@@ -417,7 +417,7 @@ fn c2_periodic_visits_are_spread_over_the_period_by_id() {
         for (k, phase) in phases.iter().enumerate() {
             let id = k as u16 + 1;
             // The first tick after 0 at which the courier heads for a station.
-            let mut c = Courier::new(CourierParams::new(&sc, Method::Decentralized, id), Rng::stream(1, 2, 3));
+            let mut c = Courier::new(CourierParams::new(&sc, Method::DECENTRALIZED, id), Rng::stream(1, 2, 3));
             let first = (1..=200).find(|&t| {
                 c.step(&sensors(t, [2.5, 2.5]), Inbox::EMPTY);
                 c.heading_to_station()
@@ -434,7 +434,7 @@ fn c1_chained_stations_replicate_a_row_end_to_end() {
         "{}\n[[stations]]\ncenter_m = [0.5, 2.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n[[stations]]\ncenter_m = [1.3, 2.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n[[stations]]\ncenter_m = [2.1, 2.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n",
         ONE_SPOT.replace("count = 1", "count = 1\nforaging_threshold_ticks = 1000")
     ));
-    let mut sim = Simulation::new(sc, Method::Decentralized);
+    let mut sim = Simulation::new(sc, Method::DECENTRALIZED);
     assert_eq!(sim.world().agents().len(), 4, "1 worker + 3 stations, no couriers configured");
     sim.world_mut().place(0, Vec2::new(0.1, 2.2), 0.0);
     if let Agent::Worker(w) = &mut sim.agents_mut()[0] {
@@ -482,7 +482,7 @@ fn k1_the_central_station_hears_the_whole_arena_and_tells_it() {
     };
     for (rx, expect) in [("", true), ("receive_range_m = 0.0\n", false)] {
         let sc = scenario(&text(rx));
-        let mut sim = Simulation::new(sc, Method::Centralized);
+        let mut sim = Simulation::new(sc, Method::CENTRALIZED);
         place(&mut sim, 0, [0.2, 0.2], 0.0);
         place(&mut sim, 1, [2.8, 2.8], 0.0);
         if let Agent::Worker(w) = &mut sim.agents_mut()[0] {
@@ -546,7 +546,7 @@ fn k1_a_station_sends_at_once_when_a_known_row_gets_newer() {
 #[test]
 fn undecodable_payloads_are_counted_not_fatal() {
     let sc = scenario(ONE_SPOT);
-    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(worker_params(&sc, Method::STATIC), Color::Green, Rng::stream(1, 2, 3));
     let d = Delivery {
         messages: vec![Message { from: AgentRef { role: Role::Worker, id: 2 }, bytes: vec![1, 2, 3] }],
         inbox: vec![vec![0]],
@@ -558,13 +558,28 @@ fn undecodable_payloads_are_counted_not_fatal() {
 
 #[test]
 fn c3_chapar_workers_follow_the_chosen_method() {
+    // Whether a green worker whose table holds only black spots turns black at the D1 mark.
+    let redraws = |p: &WorkerParams| {
+        let mut t = Table::new();
+        t.discover(Row::discovered(Color::Black, [1.0, 1.0], 2, 0));
+        let (mut color, mut rng) = (Color::Green, crate::rng::Rng::stream(1, 0, 0));
+        let mut f = crate::method::Forage {
+            foraging_ticks: p.redraw_period_ticks,
+            table: &t,
+            color: &mut color,
+            rng: &mut rng,
+            params: p,
+        };
+        p.method.rules().forage_tick(&mut f);
+        color == Color::Black
+    };
     for (choice, dynamic) in [("static", false), ("dynamic", true)] {
         let sc = scenario(&format!("{ONE_SPOT}\n[method]\nchapar_workers = \"{choice}\"\n"));
-        for method in [Method::Decentralized, Method::Centralized] {
-            assert_eq!(WorkerParams::new(&sc, method, 1).dynamic, dynamic, "{choice} / {method}");
+        for method in [Method::DECENTRALIZED, Method::CENTRALIZED] {
+            assert_eq!(redraws(&WorkerParams::new(&sc, method, 1)), dynamic, "{choice} / {method}");
         }
-        assert!(!WorkerParams::new(&sc, Method::Static, 1).dynamic);
-        assert!(WorkerParams::new(&sc, Method::Dynamic, 1).dynamic);
+        assert!(!redraws(&WorkerParams::new(&sc, Method::STATIC, 1)));
+        assert!(redraws(&WorkerParams::new(&sc, Method::DYNAMIC, 1)));
     }
 }
 
@@ -574,7 +589,7 @@ fn w3_working_energy_spent_means_leave_the_spot_and_recharge() {
         "{}\n[[chargers]]\ncenter_m = [0.4, 0.4]\nradius_m = 0.2\n",
         ONE_SPOT.replace("count = 1", "count = 1\nwork_ticks = 40")
     ));
-    let mut sim = Simulation::new(sc, Method::Static);
+    let mut sim = Simulation::new(sc, Method::STATIC);
     sim.world_mut().place(0, Vec2::new(1.36, 1.5), 0.0);
     let seen = status_changes(&mut sim, 500);
     let working = seen.iter().position(|&s| s == Status::Working).expect("works first");
@@ -592,7 +607,7 @@ fn w3_when_only_the_return_part_is_left_a_working_worker_leaves_and_recharges() 
         "{}\n[[chargers]]\ncenter_m = [0.4, 0.4]\nradius_m = 0.2\n",
         ONE_SPOT.replace("count = 1", "count = 1\nwork_ticks = 100000\nreturn_ticks = 100")
     ));
-    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(worker_params(&sc, Method::STATIC), Color::Green, Rng::stream(1, 2, 3));
     w.table = table_of(&[green(1.5, 1.5, 0, 0)]);
     let on_spot =
         |tick, energy| Sensors { ground: Some(Color::Green), energy_ticks: energy, ..sensors(tick, [1.5, 1.5]) };
@@ -611,7 +626,7 @@ fn w3_a_recharge_lasts_as_long_as_the_missing_energy_takes_at_the_charger_rate()
         "{}\n[[chargers]]\ncenter_m = [0.4, 0.4]\nradius_m = 0.2\n",
         ONE_SPOT.replace("count = 1", "count = 1\nwork_ticks = 40\nrecharge_per_tick = 4.0")
     ));
-    let mut sim = Simulation::new(sc.clone(), Method::Static);
+    let mut sim = Simulation::new(sc.clone(), Method::STATIC);
     sim.world_mut().place(0, Vec2::new(1.36, 1.5), 0.0);
     // The first stay at the charger: (tick, energy) of each tick of it.
     let mut charging = Vec::new();
@@ -642,7 +657,7 @@ fn claim_from(id: u16, t: &Table, row: u16, since: u64) -> Message {
 /// (id, since) that they work there too; the worker's status after hearing them.
 fn worker_told_by(id: u16, mates: &[(u16, u64)]) -> Worker {
     let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 6\nforaging_threshold_ticks = 1000"));
-    let mut w = Worker::new(WorkerParams::new(&sc, Method::Static, id), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(WorkerParams::new(&sc, Method::STATIC, id), Color::Green, Rng::stream(1, 2, 3));
     let spot = table_of(&[green(1.5, 1.5, 0, 0)]);
     w.table = spot.clone();
     let on_spot = |tick| Sensors { ground: Some(Color::Green), ..sensors(tick, [1.5, 1.5]) };
@@ -678,7 +693,7 @@ fn w7_a_worker_that_joined_after_the_capacity_leaves_ties_broken_by_id() {
 #[test]
 fn w7_mates_are_forgotten_when_they_leave_or_fall_silent() {
     let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 6\nforaging_threshold_ticks = 1000"));
-    let mut w = Worker::new(WorkerParams::new(&sc, Method::Static, 6), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(WorkerParams::new(&sc, Method::STATIC, 6), Color::Green, Rng::stream(1, 2, 3));
     let spot = table_of(&[green(1.5, 1.5, 0, 0)]);
     let elsewhere = table_of(&[green(0.5, 0.5, 0, 0)]);
     w.table = spot.clone();
@@ -698,7 +713,7 @@ fn w7_mates_are_forgotten_when_they_leave_or_fall_silent() {
     w.step(&on_spot(103), d.source(0).inbox());
     assert_ne!(w.status(), Status::Working, "2, 3 and 4 are ahead of it");
     // The same with worker 2 silent for longer than three flood periods: it is forgotten.
-    let mut w = Worker::new(WorkerParams::new(&sc, Method::Static, 6), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(WorkerParams::new(&sc, Method::STATIC, 6), Color::Green, Rng::stream(1, 2, 3));
     w.table = spot.clone();
     w.step(&on_spot(100), Inbox::EMPTY);
     let d = tell(vec![claim_from(2, &spot, 0, 60), claim_from(3, &spot, 0, 70)]);
@@ -712,7 +727,7 @@ fn w7_mates_are_forgotten_when_they_leave_or_fall_silent() {
     w.step(&on_spot(quiet), d.source(0).inbox());
     assert_eq!(w.status(), Status::Working, "worker 2 fell silent: only 3 and 4 are ahead");
     // One tick less: silent for three flood periods and a tick, it is still counted.
-    let mut w = Worker::new(WorkerParams::new(&sc, Method::Static, 6), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(WorkerParams::new(&sc, Method::STATIC, 6), Color::Green, Rng::stream(1, 2, 3));
     w.table = spot.clone();
     w.step(&on_spot(100), Inbox::EMPTY);
     let d = tell(vec![claim_from(2, &spot, 0, 60), claim_from(3, &spot, 0, 70)]);
@@ -731,7 +746,7 @@ fn w7_a_join_race_in_the_world_leaves_the_spot_at_its_capacity() {
     // Four green workers that know the spot (3 places) arrive from four sides at once: all
     // four join; the last of them (by join tick, then id) hears the others and leaves.
     let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 4\nforaging_threshold_ticks = 1"));
-    let mut sim = Simulation::new(sc, Method::Static);
+    let mut sim = Simulation::new(sc, Method::STATIC);
     let starts = [
         ([1.5, 1.25], std::f64::consts::FRAC_PI_2),
         ([1.5, 1.75], -std::f64::consts::FRAC_PI_2),
@@ -769,7 +784,7 @@ fn w7_a_join_race_in_the_world_leaves_the_spot_at_its_capacity() {
 /// (0.5, 1.5) and is now travelling.
 fn travelling_worker(rows: &[Row]) -> Worker {
     let sc = scenario(TWO_SPOTS);
-    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(worker_params(&sc, Method::STATIC), Color::Green, Rng::stream(1, 2, 3));
     w.table = table_of(rows);
     for t in 0..3 {
         w.step(&sensors(t, [0.5, 1.5]), Inbox::EMPTY);
@@ -803,7 +818,7 @@ fn w7_a_trip_is_given_up_exactly_at_its_deadline() {
     // give up at tick 2 + floor(78.125 + 19.53) = 99.
     let text = format!("{TWO_SPOTS}\n[method]\ntrip_deadline_factor = 2.0\ntrip_deadline_slack_s = 5.0\n");
     let sc = scenario(&text);
-    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(worker_params(&sc, Method::STATIC), Color::Green, Rng::stream(1, 2, 3));
     w.table = table_of(&[green(1.5, 1.5, 0, 0)]);
     for t in 0..3 {
         w.step(&sensors(t, [0.5, 1.5]), Inbox::EMPTY);
@@ -828,7 +843,7 @@ fn the_result_lists_workers_with_their_colour_and_outcome_and_couriers_without()
         "{}\n[couriers]\ncount = 1\n[[stations]]\ncenter_m = [1.5, 1.5]\nrange_m = 2.2\nmethods = [\"centralized\"]\n",
         ONE_SPOT.replace("count = 1", "count = 2\nforaging_threshold_ticks = 20")
     ));
-    let mut sim = Simulation::new(sc, Method::Centralized);
+    let mut sim = Simulation::new(sc, Method::CENTRALIZED);
     sim.run(Some(30));
     let r = sim.result();
     let roles: Vec<(Role, u16)> = r.robots.iter().map(|x| (x.role, x.id)).collect();
@@ -846,7 +861,7 @@ fn courier_by_a_station() -> (Courier, Delivery) {
     let sc = scenario(&format!(
         "{ONE_SPOT}\n[couriers]\ncount = 1\n[[stations]]\ncenter_m = [0.5, 0.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n"
     ));
-    let c = Courier::new(CourierParams::new(&sc, Method::Decentralized, 1), Rng::stream(1, 2, 3));
+    let c = Courier::new(CourierParams::new(&sc, Method::DECENTRALIZED, 1), Rng::stream(1, 2, 3));
     (c, delivery_of(&[(AgentRef { role: Role::Worker, id: 4 }, &table_of(&[green(1.5, 1.5, 0, 0)]))]))
 }
 
@@ -892,7 +907,7 @@ fn w7_the_retry_wait_lasts_exactly_its_ticks_and_a_spot_given_up_is_not_chosen_a
         "{TWO_SPOTS}\n[method]\ntrip_deadline_factor = 0.01\ntrip_deadline_slack_s = 0.0\nretry_wait_ticks = 7\n"
     );
     let sc = scenario(&text);
-    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(worker_params(&sc, Method::STATIC), Color::Green, Rng::stream(1, 2, 3));
     w.table = table_of(&[green(1.5, 1.5, 0, 0), green(2.5, 1.5, 0, 0)]);
     let pos = [0.5, 1.5];
     for t in 0..3 {
@@ -917,9 +932,9 @@ fn w7_the_retry_wait_lasts_exactly_its_ticks_and_a_spot_given_up_is_not_chosen_a
 #[test]
 fn a_worker_that_joins_at_the_edge_of_a_spot_settles_towards_its_centre_then_stays() {
     let sc = scenario(ONE_SPOT);
-    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(worker_params(&sc, Method::STATIC), Color::Green, Rng::stream(1, 2, 3));
     w.table = table_of(&[green(1.5, 1.5, 0, 0)]);
-    let drive = worker_params(&sc, Method::Static).drive;
+    let drive = worker_params(&sc, Method::STATIC).drive;
     let at =
         |tick, x: f64, heading| Sensors { ground: Some(Color::Green), compass_rad: heading, ..sensors(tick, [x, 1.5]) };
     w.step(&at(0, 1.38, 0.0), Inbox::EMPTY);
@@ -941,7 +956,7 @@ fn a_worker_that_joins_at_the_edge_of_a_spot_settles_towards_its_centre_then_sta
 #[test]
 fn m2_entering_a_new_spot_starts_measuring_it_at_once_and_a_failed_survey_on_the_way_stops_a_tick() {
     let sc = scenario(ONE_SPOT);
-    let mut w = Worker::new(worker_params(&sc, Method::Static), Color::Green, Rng::stream(1, 2, 3));
+    let mut w = Worker::new(worker_params(&sc, Method::STATIC), Color::Green, Rng::stream(1, 2, 3));
     // Heading north onto an unknown spot: the survey turns east first, this very tick.
     let on = Sensors { ground: Some(Color::Green), compass_rad: 1.5, ..sensors(0, [1.5, 1.5]) };
     let a = w.step(&on, Inbox::EMPTY);
@@ -969,7 +984,7 @@ fn m2_entering_a_new_spot_starts_measuring_it_at_once_and_a_failed_survey_on_the
 #[test]
 fn m2_a_survey_blocked_ahead_gives_up_at_its_fourth_blocked_tick() {
     let sc = scenario(ONE_SPOT);
-    let drive = worker_params(&sc, Method::Static).drive;
+    let drive = worker_params(&sc, Method::STATIC).drive;
     let mut survey = super::survey::Survey::start(Color::Green, 0, 150);
     let mut prox = [0.06; 8];
     prox[0] = 0.01;

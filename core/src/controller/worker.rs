@@ -16,6 +16,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::method::{Decision, Forage};
 use crate::rng::Rng;
 use crate::scenario::{AgentRef, ChaparWorkers, Color, Method, Scenario};
 use crate::table::{Claim, Row, Table};
@@ -44,7 +45,11 @@ struct Mate {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WorkerParams {
     pub id: u16,
-    pub dynamic: bool,
+    /// The method whose rules the worker follows where methods differ (its ranking at a
+    /// decision, its foraging tick: [`crate::method::Rules`]).
+    pub method: Method,
+    /// Whether the workers of methods 3 and 4 are method 1's or method 2's (PAPER C3).
+    pub chapar_workers: ChaparWorkers,
     pub drive: Drive,
     pub foraging_threshold_ticks: u64,
     pub work_ticks: u64,
@@ -65,15 +70,11 @@ pub struct WorkerParams {
 
 impl WorkerParams {
     pub fn new(sc: &Scenario, method: Method, id: u16) -> Self {
-        let dynamic = match method {
-            Method::Static => false,
-            Method::Dynamic => true,
-            Method::Decentralized | Method::Centralized => sc.method.chapar_workers == ChaparWorkers::Dynamic,
-        };
         let w = &sc.workers;
         WorkerParams {
             id,
-            dynamic,
+            method,
+            chapar_workers: sc.method.chapar_workers,
             drive: Drive {
                 wheel_radius_m: sc.robot.wheel_radius_m,
                 axle_m: sc.robot.axle_m,
@@ -142,7 +143,7 @@ pub struct Worker {
     attempts: u32,
     /// Rows given up on since the last recharge (PAPER W7).
     given_up: Vec<usize>,
-    /// Scratch: the table's rows in the order of PAPER W5 at the last decision.
+    /// Scratch: the table's rows in the method's order (PAPER W5) at the last decision.
     #[serde(skip)]
     order: Vec<usize>,
     /// Set in a tick the worker ends its trip without getting there (for the trips measure).
@@ -410,14 +411,19 @@ impl Worker {
         }
     }
 
-    /// One tick of foraging energy spent (PAPER E6), surveying a found spot included; dynamic
-    /// workers re-draw their color from the table's ratios every period (PAPER D1), whatever
-    /// they are doing when the mark falls.
+    /// One tick of foraging energy spent (PAPER E6), surveying a found spot included; then the
+    /// method's foraging rule (dynamic workers re-draw their color from the table's ratios
+    /// every period, PAPER D1, whatever they are doing when the mark falls).
     fn forage_tick(&mut self) {
         self.foraging_ticks += 1;
-        if self.p.dynamic && self.foraging_ticks.is_multiple_of(self.p.redraw_period_ticks) {
-            self.color = redraw(&self.table, self.color, &mut self.rng);
-        }
+        let mut f = Forage {
+            foraging_ticks: self.foraging_ticks,
+            table: &self.table,
+            color: &mut self.color,
+            rng: &mut self.rng,
+            params: &self.p,
+        };
+        self.p.method.rules().forage_tick(&mut f);
     }
 
     /// Just entered a spot of color `c` (while foraging, or travelling to `target`).
@@ -469,10 +475,12 @@ impl Worker {
         [0.0; 2]
     }
 
-    /// PAPER W5: sort the table and walk to the first spot that still needs robots.
+    /// PAPER W5: rank the table by the method's order and walk to the first spot that still
+    /// needs robots.
     fn decide(&mut self, s: &Sensors) -> [f64; 2] {
         let mut order = std::mem::take(&mut self.order);
-        ranked_into(&self.table, self.color, s.gps_m, self.p.hop_category_width, &mut order);
+        let d = Decision { table: &self.table, color: self.color, pos: s.gps_m, tick: s.tick, params: &self.p };
+        self.p.method.rules().rank(&d, &mut order);
         let choice = order.iter().copied().find(|&i| self.table.rows()[i].needed > 0 && !self.given_up.contains(&i));
         self.order = order;
         match choice {

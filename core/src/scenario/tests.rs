@@ -50,9 +50,9 @@ fn base_is_valid_with_defaults_filled_in() {
     assert_eq!(sc.spots[1].id, 1);
     assert_eq!(sc.stations[0].id, 1);
     assert_eq!(sc.chargers.len(), 1, "a default nest is added");
-    assert_eq!(sc.stations_for(Method::Decentralized).count(), 1);
-    assert_eq!(sc.stations_for(Method::Centralized).count(), 0);
-    assert_eq!(sc.couriers_for(Method::Static), 0);
+    assert_eq!(sc.stations_for(Method::DECENTRALIZED).count(), 1);
+    assert_eq!(sc.stations_for(Method::CENTRALIZED).count(), 0);
+    assert_eq!(sc.couriers_for(Method::STATIC), 0);
 }
 
 #[test]
@@ -154,12 +154,12 @@ fn w7_the_trip_deadline_is_factor_times_the_straight_walk_plus_the_slack() {
 
 #[test]
 fn methods_are_read_by_name_and_number_and_fault_specs_print_as_written() {
-    for (i, m) in Method::ALL.iter().enumerate() {
-        assert_eq!(m.name().parse::<Method>(), Ok(*m));
-        assert_eq!((i + 1).to_string().parse::<Method>(), Ok(*m));
+    for (i, m) in Method::all().enumerate() {
+        assert_eq!(m.name().parse::<Method>(), Ok(m));
+        assert_eq!((i + 1).to_string().parse::<Method>(), Ok(m));
         assert_eq!(m.to_string(), m.name());
     }
-    assert!("5".parse::<Method>().is_err() && "Static".parse::<Method>().is_err());
+    assert!("6".parse::<Method>().is_err() && "Static".parse::<Method>().is_err());
     for spec in ["robot:3@400", "courier:1@300", "station:2@600", "random-worker:3@200..800"] {
         let f: FaultSpec = spec.parse().expect("a spec");
         assert_eq!(f.to_string(), spec);
@@ -177,7 +177,7 @@ fn random_failures_are_checked_and_drawn_over_their_whole_range() {
     for seed in 0..40 {
         let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid").with_overrides(Some(seed), None);
         sc.add_fault("random-worker:3@100..101").expect("spec");
-        let f = sc.planned_faults(Method::Static);
+        let f = sc.planned_faults(Method::STATIC);
         assert_eq!(f.len(), 3, "three distinct workers");
         seen.extend(f.iter().map(|x| x.tick));
     }
@@ -186,7 +186,7 @@ fn random_failures_are_checked_and_drawn_over_their_whole_range() {
     // over only its first few ticks would not).
     let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
     sc.add_fault("random-worker:10@100..999").expect("spec");
-    let ticks: Vec<u64> = sc.planned_faults(Method::Static).iter().map(|x| x.tick).collect();
+    let ticks: Vec<u64> = sc.planned_faults(Method::STATIC).iter().map(|x| x.tick).collect();
     assert_eq!(ticks.len(), 10);
     assert!(ticks.iter().all(|t| (100..=999).contains(t)), "{ticks:?}");
     assert!(ticks.iter().any(|&t| t > 550), "{ticks:?}");
@@ -456,26 +456,26 @@ fn a_failure_that_would_hit_nobody_is_an_error_naming_where_it_was_given() {
     // BASE has 10 workers, 3 couriers and station 1 (decentralized only); 1000 ticks.
     let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
     sc.add_fault("station:1@100").expect("station 1 exists");
-    assert_eq!(sc.check_faults_for(Method::Decentralized), Ok(()));
-    let e = sc.check_faults_for(Method::Static).expect_err("no stations in method 1");
+    assert_eq!(sc.check_faults_for(Method::DECENTRALIZED), Ok(()));
+    let e = sc.check_faults_for(Method::STATIC).expect_err("no stations in method 1");
     assert!(e.starts_with("--kill station:1@100 (station:1@100): there are no stations under static"), "{e}");
-    let e = sc.check_faults_for(Method::Centralized).expect_err("station 1 is not the central one");
+    let e = sc.check_faults_for(Method::CENTRALIZED).expect_err("station 1 is not the central one");
     assert!(e.contains("there are no stations under centralized"), "{e}");
     let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
     sc.add_fault("courier:2@10").expect("courier 2 exists");
-    assert!(sc.check_faults_for(Method::Dynamic).expect_err("no couriers").contains("no couriers under dynamic"));
+    assert!(sc.check_faults_for(Method::DYNAMIC).expect_err("no couriers").contains("no couriers under dynamic"));
     let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
     sc.add_fault("robot:3@1000").expect("robot 3 exists");
-    let e = sc.check_faults_for(Method::Static).expect_err("past the end");
+    let e = sc.check_faults_for(Method::STATIC).expect_err("past the end");
     assert!(e.contains("tick 1000 is past the run's end (ticks 0..999"), "{e}");
     let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
     sc.add_fault("random-worker:3@900..1200").expect("a range");
-    assert!(sc.check_faults_for(Method::Static).expect_err("past the end").contains("tick 1200"));
+    assert!(sc.check_faults_for(Method::STATIC).expect_err("past the end").contains("tick 1200"));
     // A range that ends on the run's last tick hits workers, and so does a kill there.
     let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
     sc.add_fault("random-worker:3@900..999").expect("a range");
     sc.add_fault("robot:3@999").expect("robot 3 exists");
-    assert_eq!(sc.check_faults_for(Method::Static), Ok(()));
+    assert_eq!(sc.check_faults_for(Method::STATIC), Ok(()));
     // The user's own word for a worker, in every message.
     let e = Scenario::from_toml(BASE, "base.toml").expect("valid").add_fault("robot:99@100").expect_err("no robot 99");
     assert!(e.contains("there is no robot:99"), "{e}");
@@ -485,7 +485,7 @@ fn a_failure_that_would_hit_nobody_is_an_error_naming_where_it_was_given() {
     assert!(e.reason.contains("past the run's end"), "{e}");
     let file = Scenario::from_toml(&format!("{BASE}\n[[faults]]\ntarget = \"station:1\"\ntick = 5\n"), "f.toml")
         .expect("valid: station 1 exists in some method");
-    let e = file.check_faults_for(Method::Static).expect_err("but not in method 1");
+    let e = file.check_faults_for(Method::STATIC).expect_err("but not in method 1");
     assert!(e.starts_with("faults[0] (station:1@5)"), "{e}");
 }
 

@@ -1,5 +1,5 @@
 use super::*;
-use crate::sim::Simulation;
+use crate::runner::Simulation;
 
 fn scenario(extra: &str) -> Arc<Scenario> {
     let text = format!(
@@ -35,7 +35,7 @@ fn drive(world: &mut World, wheels: [f64; 2], ticks: u64) {
 #[test]
 fn straight_run_covers_v_times_t() {
     let sc = scenario("");
-    let mut w = World::new(sc.clone(), Method::Static);
+    let mut w = World::new(sc.clone(), Method::STATIC);
     place(&mut w, 0, 0.5, 1.5, 0.0);
     let wheel = 4.0;
     drive(&mut w, [wheel, wheel], 40);
@@ -49,7 +49,7 @@ fn straight_run_covers_v_times_t() {
 #[test]
 fn turning_on_the_spot_keeps_position() {
     let sc = scenario("");
-    let mut w = World::new(sc.clone(), Method::Static);
+    let mut w = World::new(sc.clone(), Method::STATIC);
     place(&mut w, 0, 1.5, 1.5, 0.0);
     let wheel = 1.0;
     drive(&mut w, [-wheel, wheel], 5);
@@ -62,7 +62,7 @@ fn turning_on_the_spot_keeps_position() {
 #[test]
 fn wheel_speed_is_clamped_to_the_robot_limit() {
     let sc = scenario("");
-    let mut w = World::new(sc.clone(), Method::Static);
+    let mut w = World::new(sc.clone(), Method::STATIC);
     place(&mut w, 0, 0.5, 1.5, 0.0);
     drive(&mut w, [100.0, 100.0], 10);
     let max_d = sc.robot.max_wheel_speed_rad_s * sc.robot.wheel_radius_m * 10.0 * sc.framework.control_period_s;
@@ -72,7 +72,7 @@ fn wheel_speed_is_clamped_to_the_robot_limit() {
 #[test]
 fn a_wall_stops_a_robot_without_overlap() {
     let sc = scenario("");
-    let mut w = World::new(sc.clone(), Method::Static);
+    let mut w = World::new(sc.clone(), Method::STATIC);
     place(&mut w, 0, 2.8, 1.5, 0.0);
     drive(&mut w, [6.0, 6.0], 50);
     let x = w.bodies()[0].pos.x;
@@ -85,7 +85,7 @@ fn a_wall_stops_a_robot_without_overlap() {
 #[test]
 fn proximity_reading_matches_ray_distance_to_a_wall() {
     let sc = scenario("");
-    let mut w = World::new(sc.clone(), Method::Static);
+    let mut w = World::new(sc.clone(), Method::STATIC);
     let r = sc.robot.radius_m;
     // Facing the wall x = 0 from 3 cm away (edge to wall).
     place(&mut w, 0, r + 0.03, 1.5, std::f64::consts::PI);
@@ -105,7 +105,7 @@ fn proximity_reading_matches_ray_distance_to_a_wall() {
 #[test]
 fn proximity_sees_obstacles_and_other_robots() {
     let sc = scenario("[[obstacles]]\ncenter_m = [2.0, 2.0]\nsize_m = [0.2, 0.2]\n[couriers]\ncount = 1\n");
-    let mut w = World::new(sc.clone(), Method::Decentralized);
+    let mut w = World::new(sc.clone(), Method::DECENTRALIZED);
     let r = sc.robot.radius_m;
     place(&mut w, 0, 2.0 - 0.1 - r - 0.02, 2.0, 0.0); // 2 cm from the obstacle's face
     place(&mut w, 1, 0.5, 0.5, 0.0);
@@ -136,7 +136,7 @@ fn ground_sensor_sees_spot_color_only_inside() {
     let sc = scenario(
         "[[spots]]\ncenter_m = [1.0, 1.0]\nsize_m = 0.3\ncolor = \"green\"\n[[spots]]\ncenter_m = [2.0, 2.0]\nsize_m = 0.3\ncolor = \"black\"\n",
     );
-    let mut w = World::new(sc, Method::Static);
+    let mut w = World::new(sc, Method::STATIC);
     let mut s = Vec::new();
     for (x, y, want) in [
         (1.0, 1.0, Some(Color::Green)),
@@ -179,7 +179,7 @@ count = 3
 #[test]
 fn no_overlap_after_10000_random_ticks_of_30_robots() {
     let sc = Arc::new(Scenario::from_toml(CLUTTERED, "cluttered.toml").expect("valid"));
-    let mut w = World::new(sc.clone(), Method::Decentralized);
+    let mut w = World::new(sc.clone(), Method::DECENTRALIZED);
     assert_eq!(w.agents().len(), 30);
     let mut rng = Rng::stream(5, 99, 0);
     let mut d = Delivery::default();
@@ -214,7 +214,7 @@ fn no_overlap_after_10000_random_ticks_of_30_robots() {
 #[test]
 fn a_failed_robot_stays_as_an_obstacle() {
     let sc = scenario("[couriers]\ncount = 1\n");
-    let mut w = World::new(sc.clone(), Method::Decentralized);
+    let mut w = World::new(sc.clone(), Method::DECENTRALIZED);
     place(&mut w, 0, 1.0, 1.5, 0.0);
     place(&mut w, 1, 1.5, 1.5, 0.0);
     w.fail(1, true);
@@ -236,7 +236,7 @@ fn a_failed_robot_stays_as_an_obstacle() {
 #[test]
 fn planned_fault_happens_at_its_tick() {
     let sc = scenario("[[faults]]\ntarget = \"robot:1\"\ntick = 7\n");
-    let mut w = World::new(sc, Method::Static);
+    let mut w = World::new(sc, Method::STATIC);
     drive(&mut w, [1.0, 1.0], 6);
     assert!(w.bodies()[0].alive);
     drive(&mut w, [1.0, 1.0], 2);
@@ -246,7 +246,7 @@ fn planned_fault_happens_at_its_tick() {
 #[test]
 fn energy_drains_and_recharges_at_a_charger() {
     let sc = scenario("[[chargers]]\ncenter_m = [1.5, 1.5]\nradius_m = 0.2\n");
-    let mut w = World::new(sc.clone(), Method::Static);
+    let mut w = World::new(sc.clone(), Method::STATIC);
     let full = w.bodies()[0].energy_ticks;
     assert_eq!(full, sc.workers.battery_ticks(), "W3: foraging + working + return parts");
     drive(&mut w, [0.0, 0.0], 10);
@@ -270,7 +270,7 @@ fn w3_recharging_takes_time_at_a_rate_that_does_not_depend_on_the_battery() {
         let sc = scenario(&format!(
             "work_ticks = {work}\nrecharge_per_tick = 2.5\n[[chargers]]\ncenter_m = [1.5, 1.5]\nradius_m = 0.2\n"
         ));
-        let mut w = World::new(sc.clone(), Method::Static);
+        let mut w = World::new(sc.clone(), Method::STATIC);
         drive(&mut w, [0.0, 0.0], 40);
         place(&mut w, 0, 1.5, 1.5, 0.0);
         let before = w.bodies()[0].energy_ticks;
@@ -296,7 +296,7 @@ fn occlusion_set_in_the_scenario_stops_messages_at_walls() {
             "[framework]\nseed = 3\n[arena]\nwidth_m = 3.0\nheight_m = 3.0\n[workers]\ncount = 3\n[[obstacles]]\ncenter_m = [1.5, 1.5]\nsize_m = [0.05, 1.0]\n[radio]\nocclusion = {occlusion}\nworker_range_m = 0.5\n"
         );
         let sc = Arc::new(Scenario::from_toml(&text, "occlusion.toml").expect("valid"));
-        let mut w = World::new(sc, Method::Static);
+        let mut w = World::new(sc, Method::STATIC);
         place(&mut w, 0, 1.35, 1.5, 0.0);
         place(&mut w, 1, 1.65, 1.5, 0.0);
         place(&mut w, 2, 1.35, 1.8, 0.0);
@@ -313,7 +313,7 @@ fn occlusion_set_in_the_scenario_stops_messages_at_walls() {
 #[test]
 fn radio_reaches_neighbours_in_range_only() {
     let sc = scenario("[couriers]\ncount = 2\n[radio]\nworker_range_m = 0.5\ncourier_range_m = 0.5\n");
-    let mut w = World::new(sc, Method::Decentralized);
+    let mut w = World::new(sc, Method::DECENTRALIZED);
     place(&mut w, 0, 1.0, 1.0, 0.0);
     place(&mut w, 1, 1.4, 1.0, 0.0);
     place(&mut w, 2, 2.0, 1.0, 0.0);
@@ -330,7 +330,7 @@ fn radio_reaches_neighbours_in_range_only() {
 fn run_hash(seed: u64) -> u64 {
     let text = CLUTTERED.replace("seed = 11", &format!("seed = {seed}"));
     let sc = Arc::new(Scenario::from_toml(&text, "cluttered.toml").expect("valid"));
-    let mut sim = Simulation::new(sc, Method::Decentralized);
+    let mut sim = Simulation::new(sc, Method::DECENTRALIZED);
     sim.run(Some(500));
     sim.world().trajectory_hash()
 }
@@ -347,7 +347,7 @@ fn trip_world() -> World {
     let sc = scenario(
         "[[spots]]\ncenter_m = [1.5, 1.5]\nsize_m = 0.3\ncolor = \"green\"\n[[chargers]]\ncenter_m = [0.4, 0.4]\nradius_m = 0.2\n",
     );
-    let mut w = World::new(sc, Method::Static);
+    let mut w = World::new(sc, Method::STATIC);
     place(&mut w, 0, 0.5, 1.5, 0.0);
     w
 }
@@ -450,7 +450,7 @@ fn every_wall_is_seen_by_the_sensors_facing_it() {
         (1.5, d, -std::f64::consts::FRAC_PI_2),
         (1.5, side - d, std::f64::consts::FRAC_PI_2),
     ] {
-        let mut w = World::new(sc.clone(), Method::Static);
+        let mut w = World::new(sc.clone(), Method::STATIC);
         place(&mut w, 0, x, y, heading);
         let mut s = Vec::new();
         w.sense_all(&mut s);
@@ -460,7 +460,7 @@ fn every_wall_is_seen_by_the_sensors_facing_it() {
             assert!((s[0].proximity_m[k] - expected).abs() < 1e-9, "({x}, {y}) ps{k}: {}", s[0].proximity_m[k]);
         }
     }
-    let mut w = World::new(sc.clone(), Method::Static);
+    let mut w = World::new(sc.clone(), Method::STATIC);
     place(&mut w, 0, 1.5, 1.5, 0.3);
     let mut s = Vec::new();
     w.sense_all(&mut s);
@@ -514,21 +514,21 @@ fn a_trip_to_a_goal_outside_any_spot_is_reached_near_it_and_a_charger_is_the_one
     );
     let mut d = Delivery::default();
     // A goal on the bare floor: reached within SAME_GOAL_M of it.
-    let mut w = World::new(sc.clone(), Method::Static);
+    let mut w = World::new(sc.clone(), Method::STATIC);
     let go = trip_to(TripKind::Spot, [1.5, 1.5]);
     place(&mut w, 0, 1.5 + 0.9 * SAME_GOAL_M, 1.5, 0.0);
     w.step(std::slice::from_ref(&go), &mut d);
     w.step(std::slice::from_ref(&go), &mut d);
     w.step(&[Action::default()], &mut d);
     assert!(matches!(trip_events(&mut w)[1], Event::TripEnded { outcome: TripOutcome::Reached, .. }));
-    let mut w = World::new(sc.clone(), Method::Static);
+    let mut w = World::new(sc.clone(), Method::STATIC);
     place(&mut w, 0, 1.5 + 1.1 * SAME_GOAL_M, 1.5, 0.0);
     w.step(std::slice::from_ref(&go), &mut d);
     w.step(std::slice::from_ref(&go), &mut d);
     w.step(&[Action::default()], &mut d);
     assert!(matches!(trip_events(&mut w)[1], Event::TripEnded { outcome: TripOutcome::NotReached, .. }));
     // Home to the far charger, standing in it: reached (the near one is not the goal).
-    let mut w = World::new(sc, Method::Static);
+    let mut w = World::new(sc, Method::STATIC);
     let home = trip_to(TripKind::Charger, [2.5, 2.5]);
     place(&mut w, 0, 2.45, 2.5, 0.0);
     w.step(std::slice::from_ref(&home), &mut d);
@@ -546,7 +546,7 @@ fn a_trip_to_a_station_is_judged_at_the_station_nearest_its_goal() {
     let to_far = trip_to(TripKind::Station, [2.5, 2.5]);
     // In the far station's range: reached. In the near one's only: not (it is not the goal).
     for (x, reached) in [(2.4, true), (0.6, false)] {
-        let mut w = World::new(sc.clone(), Method::Decentralized);
+        let mut w = World::new(sc.clone(), Method::DECENTRALIZED);
         let mut go = vec![Action::default(); w.agents().len()];
         go[0] = to_far.clone();
         place(&mut w, 0, x, x, 0.0);
@@ -564,7 +564,7 @@ fn a_trip_to_a_station_is_judged_at_the_station_nearest_its_goal() {
 #[test]
 fn distance_and_turning_are_accounted() {
     let sc = scenario("");
-    let mut w = World::new(sc.clone(), Method::Static);
+    let mut w = World::new(sc.clone(), Method::STATIC);
     place(&mut w, 0, 0.5, 1.5, 0.0);
     drive(&mut w, [4.0, 4.0], 10);
     let straight = 4.0 * sc.robot.wheel_radius_m * 10.0 * sc.framework.control_period_s;
@@ -584,7 +584,7 @@ fn robots_are_blocked_by_robots_they_touch_not_by_robots_farther_away() {
         )
     };
     let sc = Arc::new(Scenario::from_toml(&text(0.0), "two.toml").expect("valid"));
-    let mut w = World::new(sc.clone(), Method::Static);
+    let mut w = World::new(sc.clone(), Method::STATIC);
     place(&mut w, 0, 1.0, 1.5, 0.0);
     place(&mut w, 1, 1.3, 1.5, 0.0);
     let mut d = Delivery::default();
@@ -603,7 +603,7 @@ fn robots_are_blocked_by_robots_they_touch_not_by_robots_farther_away() {
 #[test]
 fn a_failed_robot_draws_no_energy_and_an_empty_battery_no_more() {
     let sc = scenario("foraging_threshold_ticks = 3\nwork_ticks = 2\nreturn_ticks = 2\n");
-    let mut w = World::new(sc.clone(), Method::Static);
+    let mut w = World::new(sc.clone(), Method::STATIC);
     assert_eq!(w.bodies()[0].energy_ticks, 7.0);
     drive(&mut w, [1.0, 1.0], 5);
     assert_eq!((w.bodies()[0].energy_ticks, w.counters().energy_spent_ticks), (2.0, 5.0));
@@ -616,7 +616,7 @@ fn a_failed_robot_draws_no_energy_and_an_empty_battery_no_more() {
     let before = w.bodies()[0].pos;
     drive(&mut w, [4.0, 4.0], 3);
     assert_eq!(w.bodies()[0].pos, before, "an empty battery does not drive");
-    let mut w = World::new(sc, Method::Static);
+    let mut w = World::new(sc, Method::STATIC);
     drive(&mut w, [1.0, 1.0], 2);
     w.fail(0, true);
     drive(&mut w, [1.0, 1.0], 3);
@@ -627,7 +627,7 @@ fn a_failed_robot_draws_no_energy_and_an_empty_battery_no_more() {
 fn a_station_over_an_obstacle_neither_moves_nor_collides() {
     let text = "[framework]\nseed = 3\n[arena]\nwidth_m = 3.0\nheight_m = 3.0\n[[obstacles]]\ncenter_m = [1.5, 1.5]\nsize_m = [0.4, 0.4]\n[workers]\ncount = 1\n[[stations]]\ncenter_m = [1.5, 1.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n";
     let sc = Arc::new(Scenario::from_toml(text, "st.toml").expect("valid"));
-    let mut w = World::new(sc, Method::Decentralized);
+    let mut w = World::new(sc, Method::DECENTRALIZED);
     let mut d = Delivery::default();
     for _ in 0..10 {
         w.step(&[Action::default(), Action { wheels_rad_s: [3.0, 3.0], ..Action::default() }], &mut d);
@@ -639,7 +639,7 @@ fn a_station_over_an_obstacle_neither_moves_nor_collides() {
 #[test]
 fn planned_failures_are_listed_by_tick() {
     let sc = scenario("[[faults]]\ntarget = \"robot:1\"\ntick = 7\n");
-    let w = World::new(sc, Method::Static);
+    let w = World::new(sc, Method::STATIC);
     assert_eq!(w.planned_at(7).collect::<Vec<_>>(), vec![0]);
     assert!(w.planned_at(6).next().is_none() && w.planned_at(0).next().is_none());
 }
