@@ -34,7 +34,7 @@ pub struct BenchArgs {
     /// Ticks per measurement.
     #[arg(long, default_value_t = 1000, value_parser = crate::args::ticks, allow_negative_numbers = true)]
     pub ticks: u64,
-    #[arg(long, default_value = "decentralized", value_parser = |s: &str| s.parse::<Method>())]
+    #[arg(long, default_value = "decentralized", value_parser = |s: &str| s.parse::<Method>(), long_help = crate::run::method_help())]
     pub method: Method,
     /// Modes to measure, comma-separated (also: `record`, multi-process writing an MCAP file).
     #[arg(long, value_delimiter = ',', default_value = "multi-process,in-process,floor")]

@@ -21,10 +21,8 @@ use crate::Failure;
 pub struct RunArgs {
     /// The scenario file (TOML).
     pub scenario: PathBuf,
-    /// Task-allocation method: static (1), dynamic (2), decentralized (3, couriers and chained
-    /// stations) or centralized (4, one arena-wide station); defaults to the scenario's
-    /// `[method] name`.
-    #[arg(long, value_parser = parse_method)]
+    /// Task-allocation method, by name or number; defaults to the scenario's `[method] name`.
+    #[arg(long, value_parser = parse_method, long_help = method_help())]
     pub method: Option<Method>,
     /// Seed of the first run; defaults to the scenario's `framework.seed`.
     #[arg(long)]
@@ -117,6 +115,14 @@ pub enum Mode {
 
 fn parse_method(s: &str) -> Result<Method, String> {
     s.parse()
+}
+
+/// `--method`'s long help: every registered method, a line each.
+pub fn method_help() -> String {
+    format!(
+        "Task-allocation method, by name or number; defaults to the scenario's `[method] name`:\n{}",
+        Method::help()
+    )
 }
 
 fn parse_hook(s: &str) -> Result<(AgentRef, Behaviour), String> {

@@ -114,7 +114,7 @@ fn number_flags_say_what_they_want() {
         assert!(!stderr(&o).contains("tip:"), "no misleading tip: {}", stderr(&o));
     }
     let help = output(chapar().args(["run", "--help"]));
-    for m in ["static", "dynamic", "decentralized", "centralized"] {
-        assert!(stdout(&help).contains(m), "run --help lists {m}");
+    for m in chapar_core::Method::all() {
+        assert!(stdout(&help).contains(&format!("{} {}: ", m.number(), m.name())), "run --help lists {m}");
     }
 }

@@ -136,6 +136,29 @@ fn the_scale_experiment_runs_every_size_and_method() {
 }
 
 #[test]
+fn the_ablation_runs_every_registered_method_and_shows_no_paper_value_for_ours() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("ablation");
+    let o = output(
+        chapar().args(["experiment", "ablation", "--runs", "2", "--ticks", "400", "--in-process", "--out"]).arg(&out),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let n = chapar_core::Method::all().count();
+    assert!(stderr(&o).contains(&format!("{0} of {0} runs to do", 2 * n)), "{}", stderr(&o));
+    let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary");
+    for m in chapar_core::Method::all() {
+        let row = summary.lines().find(|l| l.starts_with(&format!("| {} {} |", m.number(), m.name())));
+        let row = row.unwrap_or_else(|| panic!("a row for {m}: {summary}"));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        let paper = m.paper().map_or("—".to_string(), |p| p.absorption_pct.to_string());
+        assert_eq!(cells[4], paper, "{m}'s paper column: {row}");
+    }
+    assert!(summary.contains("| absorption % |") && summary.contains("static - nearest-needed"), "{summary}");
+    assert!(out.join("ablation.png").is_file() && out.join("ablation.svg").is_file());
+}
+
+#[test]
 fn the_sensitivity_study_varies_each_value_and_judges_the_papers_order_at_each_level() {
     let _serial = serial();
     let dir = tempfile::tempdir().expect("tempdir");

@@ -25,7 +25,7 @@ fn u(v: &Value) -> u64 {
 
 #[test]
 fn every_method_yields_a_consistent_result() {
-    for method in ["static", "dynamic", "decentralized", "centralized"] {
+    for method in chapar_core::Method::all().map(|m| m.name()) {
         let r = run(method, &[]);
         assert_eq!(r["method"], method);
         assert_eq!(r["mode"], "in-process");

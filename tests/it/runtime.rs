@@ -21,8 +21,9 @@ fn without_mode_and_perf(text: &str) -> Value {
 #[test]
 fn multi_process_equals_in_process_for_every_method() {
     let _serial = serial();
-    for method in ["static", "dynamic", "decentralized", "centralized"] {
-        let args = ["--json", "--method", method, "--ticks", "150", "--seed", "11"];
+    for method in chapar_core::Method::all().map(|m| m.name()) {
+        // Past the threshold (250): every method's decisions are in the comparison.
+        let args = ["--json", "--method", method, "--ticks", "320", "--seed", "11"];
         let scenario = repo("scenarios/paper/exp2-3g3b.toml");
         let mp = output(chapar().arg("run").arg(&scenario).args(args));
         assert!(mp.status.success(), "{method}: {}", stderr(&mp));

@@ -211,6 +211,27 @@ fn w5_decision_walks_to_the_first_spot_that_still_needs_robots() {
     assert_eq!(r.robots[0].outcome, Some(crate::metrics::Outcome::Absorbed));
 }
 
+/// The decision follows the method's ranking ([`crate::method::Rules::rank`]): a green worker
+/// that knows a near black spot and a far green one walks to the green one under method 1
+/// (PAPER W5: its own colour first), to the black one under nearest-needed.
+#[test]
+fn w5_the_decision_takes_the_methods_order() {
+    let sc = scenario(&TWO_SPOTS.replacen("color = \"green\"", "color = \"black\"", 1));
+    for (method, deployed) in [("static", [0, 1]), ("nearest-needed", [1, 0])] {
+        let method: Method = method.parse().expect("registered");
+        let mut sim = Simulation::new(Arc::clone(&sc), method);
+        sim.world_mut().place(0, Vec2::new(1.5, 0.5), 0.0);
+        if let Agent::Worker(w) = &mut sim.agents_mut()[0] {
+            assert_eq!(w.color, Color::Green);
+            w.table = table_of(&[black(1.5, 1.5, 0, 0), green(2.5, 1.5, 0, 0)]);
+        }
+        sim.run(Some(400));
+        let r = sim.result();
+        let got = [r.spots[0].deployed_at_end, r.spots[1].deployed_at_end];
+        assert_eq!(got, deployed, "{method}: {:?}", r.spots);
+    }
+}
+
 #[test]
 fn w6_takes_a_new_spot_of_its_color_on_the_way() {
     // The worker knows only the far spot; the near one lies on its straight path.
