@@ -1,5 +1,5 @@
 //! `world-server`: the world as its own process — physics, true positions, the radio medium —
-//! in lockstep with one process per agent over iceoryx2 (DESIGN §"One tick"). Started by
+//! in lockstep with one process per agent over iceoryx2 (`docs/design.md` "One tick"). Started by
 //! `chapar run`; prints the run's result as one JSON object on stdout.
 //!
 //! The tick is `chapar_core::runner`'s, the same as in process: this file is its flags, the

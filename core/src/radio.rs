@@ -1,4 +1,4 @@
-//! The radio medium: who hears whom (DESIGN §"Radio medium").
+//! The radio medium: who hears whom (`docs/design.md` "Radio medium").
 //!
 //! Messages are opaque bytes here. A message is delivered to every live receiver within the
 //! *sender's* range (per role; stations have their own), and to every receiver with a receive
