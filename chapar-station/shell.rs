@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use chapar_bus::{AgentEnd, Behaviour, RunEnv, serve_agent};
+use chapar_bus::{AgentEnd, Behaviour, RunEnv};
 use chapar_core::Scenario;
 use chapar_core::controller::Agent;
 use chapar_core::scenario::{AgentRef, Method};
@@ -61,7 +61,12 @@ pub fn agent_main(
                 });
             }
         };
-    match serve_agent(env, me, &agents, step) {
+    let index = agents.iter().position(|a| *a == me).unwrap_or(0);
+    let version = match behaviour {
+        Behaviour::HelloVersion(v) => v,
+        _ => chapar_bus::frame::PROTOCOL_VERSION,
+    };
+    match chapar_bus::link::serve_agent_speaking(env, me, index, agents.len(), version, step) {
         Ok(AgentEnd::Over | AgentEnd::Failed) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{me}: error: {e}");

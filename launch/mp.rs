@@ -150,18 +150,34 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
     }
     let world_pid = world.id().map(|p| p.to_string()).unwrap_or_default();
     let mut agents: Vec<Child> = Vec::new();
-    for a in launch.scenario.agent_list(launch.method) {
+    let list = launch.scenario.agent_list(launch.method);
+    for (index, &a) in list.iter().enumerate() {
         let id = a.id.to_string();
-        let mut c = match a.role {
-            Role::Worker | Role::Courier => {
+        // A program the scenario names for the role (docs/protocol.md), else ours.
+        let theirs = match a.role {
+            Role::Worker => launch.scenario.workers.controller.as_deref(),
+            Role::Courier => launch.scenario.couriers.controller.as_deref(),
+            Role::Station => None,
+        };
+        let mut c = match (theirs, a.role) {
+            (Some(program), _) => command(program),
+            (None, Role::Worker | Role::Courier) => {
                 let mut c = command(&robot_bin);
                 c.args(["--role", a.role.name()]);
                 c
             }
-            Role::Station => command(&station_bin),
+            (None, Role::Station) => command(&station_bin),
         };
         c.args(["--id", &id, "--scenario", &scenario, "--method", method, "--seed", &seed, "--run", run_id]);
         c.env("CHAPAR_WORLD_PID", &world_pid);
+        let me = chapar_bus::agent::Me {
+            agent: a,
+            index,
+            agents: list.len(),
+            run: run_id.to_string(),
+            color: (a.role == Role::Worker).then(|| launch.scenario.initial_color(a.id)),
+        };
+        c.envs(me.to_env());
         let behaviour = if launch.floor {
             Behaviour::Floor
         } else {
@@ -170,7 +186,10 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         if behaviour != Behaviour::Controller {
             c.args(["--behaviour", &behaviour.to_string()]);
         }
-        let child = c.spawn().map_err(|e| Failure::Runtime(anyhow!("cannot start {a}: {e}")))?;
+        let child = c.spawn().map_err(|e| match theirs {
+            Some(p) => Failure::Input(anyhow!("cannot start {a}'s controller {}: {e}", p.display())),
+            None => Failure::Runtime(anyhow!("cannot start {a}: {e}")),
+        })?;
         // Tell the world the agent's pid, so that it notices even a death before the agent joins.
         if let (Some(stdin), Some(pid)) = (world_stdin.as_mut(), child.id()) {
             let line = format!("{} {pid}\n", chapar_bus::link::node_name(a));
@@ -230,6 +249,9 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
     }
     stop_all(&mut world, &mut agents).await;
     let out = reader.await.unwrap_or_default();
+    if status.code() == Some(2) {
+        return Err(Failure::Input(anyhow!("world-server refused the run (its error is above)")));
+    }
     if !status.success() {
         return Err(Failure::Runtime(anyhow!("world-server failed ({status})")));
     }

@@ -215,6 +215,12 @@ fn print_result(json: bool, report: &RunResult) -> Result<(), Failure> {
 /// A whole run in this process; with `record`, written to that MCAP file as the world-server
 /// would write it.
 pub fn run_in_process(sc: Arc<Scenario>, method: Method, record: Option<&Path>) -> Result<RunResult, Failure> {
+    if let Some(p) = sc.workers.controller.as_ref().or(sc.couriers.controller.as_ref()) {
+        return Err(Failure::Input(anyhow!(
+            "the scenario names a controller of its own ({}): it runs as its own process; drop --in-process",
+            p.display()
+        )));
+    }
     let start = Instant::now();
     let mut sim = Simulation::new(Arc::clone(&sc), method);
     let startup_s = start.elapsed().as_secs_f64();

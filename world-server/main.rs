@@ -139,7 +139,10 @@ fn main() -> ExitCode {
         },
         Err(e) => {
             eprintln!("world-server: error: {e}");
-            ExitCode::from(1)
+            // An agent of another protocol version is bad input, not a failure of the run.
+            let refused =
+                matches!(e.downcast_ref::<chapar_bus::BusError>(), Some(chapar_bus::BusError::Protocol { .. }));
+            ExitCode::from(if refused { 2 } else { 1 })
         }
     }
 }

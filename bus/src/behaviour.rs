@@ -19,6 +19,8 @@ pub enum Behaviour {
     ExitBeforeJoining,
     /// Stop itself (SIGSTOP) when the frame of this tick arrives: alive but silent, a hung agent.
     StopAt(u64),
+    /// Say hello as an agent of another protocol version (the world must refuse it).
+    HelloVersion(u16),
 }
 
 impl FromStr for Behaviour {
@@ -29,11 +31,12 @@ impl FromStr for Behaviour {
             "floor" => Behaviour::Floor,
             "hostile" => Behaviour::Hostile,
             "exit-before-joining" => Behaviour::ExitBeforeJoining,
-            _ => match s.strip_prefix("stop-at=") {
-                Some(t) => Behaviour::StopAt(t.parse().map_err(|_| format!("`{t}` is not a tick"))?),
-                None => {
+            _ => match (s.strip_prefix("stop-at="), s.strip_prefix("hello-version=")) {
+                (Some(t), _) => Behaviour::StopAt(t.parse().map_err(|_| format!("`{t}` is not a tick"))?),
+                (_, Some(v)) => Behaviour::HelloVersion(v.parse().map_err(|_| format!("`{v}` is not a version"))?),
+                _ => {
                     return Err(format!(
-                        "unknown behaviour `{s}` (controller, floor, hostile, exit-before-joining, stop-at=TICK)"
+                        "unknown behaviour `{s}` (controller, floor, hostile, exit-before-joining, stop-at=TICK, hello-version=N)"
                     ));
                 }
             },
@@ -49,6 +52,7 @@ impl fmt::Display for Behaviour {
             Behaviour::Hostile => f.write_str("hostile"),
             Behaviour::ExitBeforeJoining => f.write_str("exit-before-joining"),
             Behaviour::StopAt(t) => write!(f, "stop-at={t}"),
+            Behaviour::HelloVersion(v) => write!(f, "hello-version={v}"),
         }
     }
 }
@@ -65,6 +69,7 @@ mod tests {
             Behaviour::Hostile,
             Behaviour::ExitBeforeJoining,
             Behaviour::StopAt(50),
+            Behaviour::HelloVersion(1),
         ] {
             assert_eq!(b.to_string().parse::<Behaviour>(), Ok(b));
         }

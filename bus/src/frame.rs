@@ -19,7 +19,16 @@ use chapar_core::scenario::{AgentRef, Color, Role};
 use chapar_core::world::{Abandon, Action, InboxSource, MsgRef, Sensors, Status, Trip, TripKind};
 
 pub const FRAME_MAGIC: u32 = 0x4348_4652;
-pub const FRAME_VERSION: u16 = 1;
+/// The version of the whole protocol (frame, action, hello; `docs/protocol.md`). Version 1 had
+/// no hello layout of its own; 2 added it and the trip in the action.
+pub const PROTOCOL_VERSION: u16 = 2;
+/// The frame header's version field: the protocol's.
+pub const FRAME_VERSION: u16 = PROTOCOL_VERSION;
+/// An agent's start-up hello: `HELLO_TICK u64 | HELLO_MAGIC u32 | protocol version u16 | 0 u16`.
+/// This layout never changes between protocol versions, so that a world can always tell an
+/// agent of another version from a broken one.
+pub const HELLO_MAGIC: u32 = 0x4f4c_4548;
+pub const HELLO_LEN: usize = 16;
 pub const HEADER: usize = 32;
 pub const AGENT_REC: usize = 120;
 pub const MSG_REC: usize = 12;
@@ -35,8 +44,10 @@ const NO_MESSAGE: u32 = u32::MAX;
 pub enum WireError {
     #[error("buffer of {0} bytes is too short")]
     Short(usize),
-    #[error("bad magic or version")]
+    #[error("bad magic")]
     Magic,
+    #[error("protocol version {got}, expected {want} (docs/protocol.md)")]
+    Version { got: u16, want: u16 },
     #[error("{0} out of bounds")]
     Bounds(&'static str),
     #[error("bad {0}")]
@@ -185,8 +196,12 @@ pub struct FrameView<'a> {
 
 impl<'a> FrameView<'a> {
     pub fn parse(buf: &'a [u8]) -> Result<Self, WireError> {
-        if get_u32(buf, 0)? != FRAME_MAGIC || get_u16(buf, 4)? != FRAME_VERSION {
+        if get_u32(buf, 0)? != FRAME_MAGIC {
             return Err(WireError::Magic);
+        }
+        let version = get_u16(buf, 4)?;
+        if version != FRAME_VERSION {
+            return Err(WireError::Version { got: version, want: FRAME_VERSION });
         }
         let over = get_u16(buf, 6)? & FLAG_OVER != 0;
         let tick = get_u64(buf, 8)?;
@@ -300,6 +315,27 @@ impl InboxSource for FrameInbox<'_> {
         // Every entry was checked when the inbox was made; an empty message is unreachable.
         self.entry(k).unwrap_or(MsgRef { from: AgentRef { role: Role::Worker, id: 0 }, bytes: &[] })
     }
+}
+
+/// Write a hello of protocol `version` (ours: [`PROTOCOL_VERSION`]; `buf` is [`HELLO_LEN`] bytes).
+pub fn write_hello(buf: &mut [u8], version: u16) {
+    put_u64(buf, 0, HELLO_TICK);
+    put_u32(buf, 8, HELLO_MAGIC);
+    put_u16(buf, 12, version);
+    put_u16(buf, 14, 0);
+}
+
+/// What an agent's first sample says: `None` when it is not a hello (an action), else the
+/// protocol version it speaks, or an error when it starts as a hello but is not one.
+pub fn read_hello(buf: &[u8]) -> Option<Result<u16, WireError>> {
+    if get_u64(buf, 0).ok()? != HELLO_TICK {
+        return None;
+    }
+    Some(match (get_u32(buf, 8), get_u16(buf, 12)) {
+        (Ok(HELLO_MAGIC), Ok(v)) => Ok(v),
+        (Ok(_), Ok(_)) => Err(WireError::Magic),
+        _ => Err(WireError::Short(buf.len())),
+    })
 }
 
 pub fn action_len(a: &Action) -> usize {
@@ -474,6 +510,23 @@ mod tests {
     }
 
     #[test]
+    fn a_hello_says_its_version_and_is_told_from_an_action() {
+        let mut buf = [0u8; HELLO_LEN];
+        write_hello(&mut buf, PROTOCOL_VERSION);
+        assert_eq!(read_hello(&buf), Some(Ok(PROTOCOL_VERSION)));
+        put_u16(&mut buf, 12, 7);
+        assert_eq!(read_hello(&buf), Some(Ok(7)), "another version is read, not refused here");
+        put_u32(&mut buf, 8, 0x1234);
+        assert_eq!(read_hello(&buf), Some(Err(WireError::Magic)));
+        assert_eq!(read_hello(&buf[..10]), Some(Err(WireError::Short(10))));
+        let a = Action::default();
+        let mut act = vec![0u8; action_len(&a)];
+        write_action(&mut act, 5, &a);
+        assert_eq!(read_hello(&act), None, "an action is not a hello");
+        assert_eq!(read_hello(&[1, 2]), None);
+    }
+
+    #[test]
     fn hello_and_bye_are_different_ticks_no_run_reaches() {
         assert_ne!(HELLO_TICK, BYE_TICK);
         assert!(BYE_TICK > u64::from(u32::MAX));
@@ -497,7 +550,11 @@ mod tests {
         put_u32(&mut buf, 16, 0);
         assert!(FrameView::parse(&buf).is_ok(), "an empty frame");
         put_u16(&mut buf, 4, FRAME_VERSION + 1);
-        assert_eq!(FrameView::parse(&buf).err(), Some(WireError::Magic), "right magic, another version");
+        assert_eq!(
+            FrameView::parse(&buf).err(),
+            Some(WireError::Version { got: FRAME_VERSION + 1, want: FRAME_VERSION }),
+            "right magic, another version"
+        );
         // Ten inbox entries need forty bytes past the header; twenty are not enough.
         let mut buf = header(HEADER + 20);
         put_u32(&mut buf, 24, 10);

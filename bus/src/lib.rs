@@ -9,8 +9,10 @@
 //! - [`link`]: the run's services ([`RunEnv`]), the world's end ([`WorldLink`]) and an agent's
 //!   end ([`AgentLink`]): handshake, lockstep, blocking waits, dead-node detection and cleanup.
 //! - [`process`]: dying with the launcher.
+//! - [`agent`]: the public API of a controller written outside chapar (`agent::run`).
 //! - [`behaviour`]: what an agent process does with its frames (its controller, or a test hook).
 
+pub mod agent;
 pub mod behaviour;
 pub mod frame;
 pub mod link;

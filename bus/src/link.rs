@@ -38,7 +38,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use chapar_core::scenario::AgentRef;
 use chapar_core::world::Action;
 
-use crate::frame::{self, BYE_TICK, FrameLayout, FrameParts, FrameView, HELLO_TICK};
+use crate::frame::{self, BYE_TICK, FrameLayout, FrameParts, FrameView};
 
 type Svc = ipc::Service;
 
@@ -65,6 +65,8 @@ pub enum BusError {
     WorldGone,
     #[error("malformed frame: {0}")]
     Frame(#[from] frame::WireError),
+    #[error("{agent} speaks chapar protocol {got}; this world speaks {want} (docs/protocol.md)")]
+    Protocol { agent: String, got: String, want: u16 },
 }
 
 fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> BusError {
@@ -369,8 +371,17 @@ impl WorldLink {
         loop {
             for (i, sub) in self.actions.iter().enumerate() {
                 while let Some(sample) = sub.receive().map_err(ipc("receive hello"))? {
-                    if matches!(frame::read_action(sample.payload()), Ok((HELLO_TICK, _))) {
-                        ready[i] = true;
+                    match frame::read_hello(sample.payload()) {
+                        Some(Ok(frame::PROTOCOL_VERSION)) => ready[i] = true,
+                        Some(other) => {
+                            let got = match other {
+                                Ok(v) => v.to_string(),
+                                Err(e) => format!("no known version (its hello: {e})"),
+                            };
+                            let want = frame::PROTOCOL_VERSION;
+                            return Err(BusError::Protocol { agent: self.agents[i].to_string(), got, want });
+                        }
+                        None => {} // an action: not from the start-up
                     }
                 }
             }
@@ -452,13 +463,14 @@ impl WorldLink {
             pending.retain(|&i| {
                 loop {
                     match actions[i].receive() {
+                        Ok(Some(sample)) if frame::read_hello(sample.payload()).is_some() => {} // a late hello
                         Ok(Some(sample)) => {
                             match frame::read_action_into(sample.payload(), &mut out[i], &mut spares[i]) {
                                 Ok(t) if t == tick => {
                                     got[i] = true;
                                     return false;
                                 }
-                                Ok(_) => {} // a late hello or an old tick
+                                Ok(_) => {} // an old tick
                                 Err(_) => {
                                     done.invalid += 1;
                                     out[i] = Action::default();
@@ -587,6 +599,8 @@ pub struct AgentLink {
     services: Services,
     stash: Option<Frame>,
     expected: u64,
+    /// The protocol version its hello says.
+    version: u16,
 }
 
 impl std::fmt::Debug for AgentLink {
@@ -598,6 +612,18 @@ impl std::fmt::Debug for AgentLink {
 impl AgentLink {
     /// Open the agent's ports and say hello until the world's first frame arrives.
     pub fn connect(env: RunEnv, me: AgentRef, agents: usize, timeout: Duration) -> Result<Self, BusError> {
+        Self::connect_speaking(env, me, agents, timeout, frame::PROTOCOL_VERSION)
+    }
+
+    /// [`Self::connect`], saying hello as an agent of protocol `version` (tests of the world's
+    /// refusal of another version).
+    pub fn connect_speaking(
+        env: RunEnv,
+        me: AgentRef,
+        agents: usize,
+        timeout: Duration,
+        version: u16,
+    ) -> Result<Self, BusError> {
         let node = env.node(&node_name(me))?;
         let services = services(&env, &node, agents)?;
         let frame_sub =
@@ -611,8 +637,18 @@ impl AgentLink {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(ipc("action publisher"))?;
-        let mut link =
-            AgentLink { env, _node: node, frame_sub, tick, action_pub, ack, services, stash: None, expected: 0 };
+        let mut link = AgentLink {
+            env,
+            _node: node,
+            frame_sub,
+            tick,
+            action_pub,
+            ack,
+            services,
+            stash: None,
+            expected: 0,
+            version,
+        };
         let start = Instant::now();
         let mut last_hello = None;
         let mut gap = Duration::from_millis(20);
@@ -623,7 +659,7 @@ impl AgentLink {
             if last_hello.is_none_or(|t: Instant| t.elapsed() >= gap) {
                 link.frame_sub.update_connections().map_err(ipc("connect frame subscriber"))?;
                 if link.services.frame.dynamic_config().number_of_publishers() > 0 {
-                    link.send(HELLO_TICK, &Action::default())?;
+                    link.hello()?;
                     last_hello = Some(Instant::now());
                     gap = (gap * 2).min(Duration::from_millis(320));
                 }
@@ -677,6 +713,15 @@ impl AgentLink {
                 quiet_since = Instant::now();
             }
         }
+    }
+
+    /// Say hello with this protocol's version.
+    fn hello(&mut self) -> Result<(), BusError> {
+        let mut sample = self.action_pub.loan_slice(frame::HELLO_LEN).map_err(ipc("loan hello"))?;
+        frame::write_hello(sample.payload_mut(), self.version);
+        sample.send().map_err(ipc("send hello"))?;
+        self.ack.notify().map_err(ipc("notify ack"))?;
+        Ok(())
     }
 
     /// Publish this agent's action for `tick` and tell the world.
@@ -743,11 +788,34 @@ pub fn serve_agent(
     env: RunEnv,
     me: AgentRef,
     agents: &[AgentRef],
-    mut step: impl FnMut(&chapar_core::world::Sensors, chapar_core::world::Inbox<'_>, &mut Action),
+    step: impl FnMut(&chapar_core::world::Sensors, chapar_core::world::Inbox<'_>, &mut Action),
 ) -> Result<AgentEnd, BusError> {
     let index =
         agents.iter().position(|a| *a == me).ok_or_else(|| BusError::Ipc(format!("{me} is not part of this run")))?;
-    let mut link = AgentLink::connect(env, me, agents.len(), STARTUP_TIMEOUT)?;
+    serve_agent_at(env, me, index, agents.len(), step)
+}
+
+/// [`serve_agent`] for the agent of record `index` of a run of `agents` agents.
+pub fn serve_agent_at(
+    env: RunEnv,
+    me: AgentRef,
+    index: usize,
+    agents: usize,
+    step: impl FnMut(&chapar_core::world::Sensors, chapar_core::world::Inbox<'_>, &mut Action),
+) -> Result<AgentEnd, BusError> {
+    serve_agent_speaking(env, me, index, agents, frame::PROTOCOL_VERSION, step)
+}
+
+/// [`serve_agent_at`], saying hello as an agent of protocol `version`.
+pub fn serve_agent_speaking(
+    env: RunEnv,
+    me: AgentRef,
+    index: usize,
+    agents: usize,
+    version: u16,
+    mut step: impl FnMut(&chapar_core::world::Sensors, chapar_core::world::Inbox<'_>, &mut Action),
+) -> Result<AgentEnd, BusError> {
+    let mut link = AgentLink::connect_speaking(env, me, agents, STARTUP_TIMEOUT, version)?;
     // One action, refilled every tick: its message buffer goes back to the controller.
     let mut action = Action::default();
     while let Some(frame) = link.next_frame()? {

@@ -187,6 +187,7 @@ struct RawWorkers {
     return_ticks: Option<u64>,
     recharge_per_tick: Option<f64>,
     survey_max_ticks: Option<u64>,
+    controller: Option<String>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -195,6 +196,7 @@ struct RawCouriers {
     #[serde(default)]
     count: u32,
     speed_mps: Option<f64>,
+    controller: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -339,6 +341,9 @@ pub struct Workers {
     pub recharge_per_tick: f64,
     /// A survey of a new spot longer than this gives up (PAPER M2).
     pub survey_max_ticks: u64,
+    /// The program each worker runs instead of ours (`docs/protocol.md`): as written in the
+    /// file, relative to it; [`Scenario::load`] makes it absolute and checks it exists.
+    pub controller: Option<std::path::PathBuf>,
 }
 
 impl Workers {
@@ -352,6 +357,8 @@ impl Workers {
 pub struct Couriers {
     pub count: u16,
     pub speed_mps: f64,
+    /// The program each courier runs instead of ours (as [`Workers::controller`]).
+    pub controller: Option<std::path::PathBuf>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -539,7 +546,28 @@ impl Scenario {
             field: "(file)".into(),
             reason: format!("not UTF-8 text: {e}"),
         })?;
-        Self::from_toml(&text, &file)
+        let mut sc = Self::from_toml(&text, &file)?;
+        sc.resolve_controllers(path.parent().unwrap_or(std::path::Path::new(".")), &file)?;
+        Ok(sc)
+    }
+
+    /// Make the controllers' paths absolute, relative to `dir` (the scenario file's), and check
+    /// that each is a file.
+    fn resolve_controllers(&mut self, dir: &std::path::Path, file: &str) -> Result<(), ScenarioError> {
+        for (field, c) in [
+            ("workers.controller", &mut self.workers.controller),
+            ("couriers.controller", &mut self.couriers.controller),
+        ] {
+            let Some(p) = c.as_mut() else { continue };
+            if p.is_relative() {
+                *p = dir.join(&*p);
+            }
+            if !p.is_file() {
+                let reason = format!("no such program: {}", p.display());
+                return Err(ScenarioError { file: file.to_string(), field: field.into(), reason });
+            }
+        }
+        Ok(())
     }
 
     /// Parse and validate scenario text; `file` only names the source in errors.
@@ -849,6 +877,15 @@ impl Validator<'_> {
         Ok(v)
     }
 
+    /// A controller program's path as written: not empty.
+    fn controller(&self, field: &str, v: Option<&str>) -> Result<Option<std::path::PathBuf>, ScenarioError> {
+        match v {
+            None => Ok(None),
+            Some(s) if s.trim().is_empty() => Err(self.err(field, "is empty: name a program, or leave the field out")),
+            Some(s) => Ok(Some(std::path::PathBuf::from(s))),
+        }
+    }
+
     fn validate(&self, raw: RawScenario) -> Result<Scenario, ScenarioError> {
         let fw = &raw.framework;
         let framework = Framework {
@@ -962,6 +999,7 @@ impl Validator<'_> {
                 w.survey_max_ticks.unwrap_or(defaults::SURVEY_MAX_TICKS),
                 1,
             )?,
+            controller: self.controller("workers.controller", w.controller.as_deref())?,
         };
 
         if raw.couriers.count > 10_000 {
@@ -971,6 +1009,7 @@ impl Validator<'_> {
             count: raw.couriers.count as u16,
             speed_mps: self
                 .positive("couriers.speed_mps", raw.couriers.speed_mps.unwrap_or(defaults::COURIER_SPEED_MPS))?,
+            controller: self.controller("couriers.controller", raw.couriers.controller.as_deref())?,
         };
 
         let mut stations = Vec::new();

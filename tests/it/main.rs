@@ -5,6 +5,7 @@ mod cli;
 mod experiment;
 mod faults;
 mod methods;
+mod protocol;
 mod runtime;
 mod util;
 mod viewer;
