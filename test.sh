@@ -10,4 +10,10 @@ fi
 if ! command -v cargo-nextest >/dev/null 2>&1; then
   cargo install --locked cargo-nextest
 fi
+# The Python controller's test needs the iceoryx2 package from PyPI, in a virtual environment
+# of its own (without it, that one test is skipped and says so; .ci/run makes it a failure).
+if [ ! -x target/pyenv/bin/python ] && command -v python3 >/dev/null 2>&1; then
+  python3 -m venv target/pyenv && target/pyenv/bin/pip install -q iceoryx2==0.10.0 \
+    || { echo "test.sh: no Python virtual environment; the Python agent test will be skipped" >&2; rm -rf target/pyenv; }
+fi
 exec cargo nextest run --workspace "$@"

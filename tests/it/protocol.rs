@@ -88,3 +88,55 @@ fn an_agent_of_another_protocol_version_is_refused_not_misread() {
     let want = format!("worker:4 speaks chapar protocol 1; this world speaks {}", chapar_bus::frame::PROTOCOL_VERSION);
     assert!(stderr(&o).contains(&want), "{}", stderr(&o));
 }
+
+/// A Python with the `iceoryx2` package: `CHAPAR_PYTHON`, else the virtual environment
+/// `./test.sh` makes (`target/pyenv`).
+fn python() -> Option<std::path::PathBuf> {
+    let p = std::env::var_os("CHAPAR_PYTHON")
+        .map(std::path::PathBuf::from)
+        .or_else(|| Some(repo("target/pyenv/bin/python")).filter(|p| p.is_file()))?;
+    let ok = std::process::Command::new(&p).args(["-c", "import iceoryx2"]).output().ok()?.status.success();
+    ok.then_some(p)
+}
+
+/// The protocol is language-neutral: `examples/python/worker.py` (iceoryx2 from PyPI) drives
+/// every worker of experiment 2's scenario next to our couriers and stations. `.ci/run` sets
+/// CHAPAR_PYTHON_TEST=1, which makes a missing Python package a failure instead of a skip.
+#[test]
+fn a_python_controller_drives_every_worker_next_to_rust_agents() {
+    let Some(py) = python() else {
+        assert!(
+            std::env::var_os("CHAPAR_PYTHON_TEST").is_none(),
+            "CHAPAR_PYTHON_TEST is set but no Python has iceoryx2"
+        );
+        eprintln!("skipped: no Python with iceoryx2 (./test.sh makes target/pyenv; or set CHAPAR_PYTHON)");
+        return;
+    };
+    let _serial = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let wrapper = dir.path().join("pyworker");
+    let script = repo("examples/python/worker.py");
+    std::fs::write(&wrapper, format!("#!/bin/sh\nexec {:?} {:?} \"$@\"\n", py, script)).expect("write");
+    std::fs::set_permissions(&wrapper, std::os::unix::fs::PermissionsExt::from_mode(0o755)).expect("chmod");
+    let sc = scenario_with(dir.path(), "pyworker");
+    let o = output(chapar().arg("run").arg(&sc).args([
+        "--method",
+        "decentralized",
+        "--ticks",
+        "400",
+        "--seed",
+        "2",
+        "--json",
+    ]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: Value = serde_json::from_str(stdout(&o).trim()).expect("one JSON result");
+    assert_eq!(r["ticks"], 400);
+    assert!(r["faults"].as_array().is_some_and(Vec::is_empty), "no Python worker failed: {}", r["faults"]);
+    let robots = r["robots"].as_array().expect("robots");
+    assert_eq!(robots.iter().filter(|x| x["role"] == "worker").count(), 10);
+    assert_eq!(robots.iter().filter(|x| x["role"] == "courier").count(), 3);
+    let worked: u64 = r["spots"].as_array().expect("spots").iter().filter_map(|s| s["max_deployed"].as_u64()).sum();
+    assert!(worked >= 1, "some Python worker deployed: {}", r["spots"]);
+    assert_eq!(spot_trips(&r), 0, "the Python workers never decide: they are not ours");
+    assert!(crate::util::processes_with("worker.py").is_empty(), "every Python worker left");
+}
