@@ -19,10 +19,11 @@ use std::time::Instant;
 
 use anyhow::{Context, anyhow};
 use clap::Args;
-use serde_json::Value;
+use serde::{Deserialize, Serialize};
 
 use chapar_core::Scenario;
 use chapar_core::metrics::RunResult;
+use chapar_core::scenario::Method;
 
 use crate::Failure;
 use crate::sweep::{self, Sweep};
@@ -68,29 +69,31 @@ struct Job {
     seed: u64,
 }
 
-/// A finished run as stored in `runs.jsonl`: the result with its place in the sweep.
-pub fn record(sweep: &Sweep, config: usize, run: u32, result: &RunResult) -> Result<Value, serde_json::Error> {
+/// A finished run as stored in `runs.jsonl`, one JSON object per line: the result, with its
+/// place in the sweep. Read back as this type, so that a field renamed in the result is an
+/// error when an old file is read, not a measure that silently goes missing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub experiment: String,
+    pub env: String,
+    pub run: u32,
+    #[serde(flatten)]
+    pub result: RunResult,
+}
+
+/// A finished run with its place in the sweep.
+pub fn record(sweep: &Sweep, config: usize, run: u32, result: &RunResult) -> RunRecord {
     let c = &sweep.configs[config];
-    let mut v = serde_json::to_value(result)?;
-    if let Some(o) = v.as_object_mut() {
-        o.insert("experiment".into(), Value::from(c.experiment.clone()));
-        o.insert("env".into(), Value::from(c.env.clone()));
-        o.insert("run".into(), Value::from(run));
-    }
-    Ok(v)
+    RunRecord { experiment: c.experiment.clone(), env: c.env.clone(), run, result: result.clone() }
 }
 
-fn key_of(v: &Value) -> Option<(String, String, String, u64)> {
-    Some((
-        v.get("experiment")?.as_str()?.to_string(),
-        v.get("env")?.as_str()?.to_string(),
-        v.get("method")?.as_str()?.to_string(),
-        v.get("run")?.as_u64()?,
-    ))
+fn key_of(r: &RunRecord) -> (String, String, Method, u32) {
+    (r.experiment.clone(), r.env.clone(), r.result.method, r.run)
 }
 
-/// Read `runs.jsonl`, dropping a torn last line (a run interrupted while being written).
-fn load_runs(path: &Path) -> anyhow::Result<Vec<Value>> {
+/// Read `runs.jsonl`, dropping a torn last line (a run interrupted while being written). A
+/// complete line that is not a run of this version's result is an error naming the line.
+fn load_runs(path: &Path) -> anyhow::Result<Vec<RunRecord>> {
     let Ok(text) = std::fs::read_to_string(path) else { return Ok(Vec::new()) };
     let complete = match text.rfind('\n') {
         Some(i) => &text[..=i],
@@ -99,7 +102,20 @@ fn load_runs(path: &Path) -> anyhow::Result<Vec<Value>> {
     if complete.len() != text.len() {
         std::fs::write(path, complete).with_context(|| format!("repair {}", path.display()))?;
     }
-    Ok(complete.lines().filter_map(|l| serde_json::from_str(l).ok()).collect())
+    complete
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            serde_json::from_str(l).map_err(|e| {
+                anyhow!(
+                    "{} line {}: not a run of this chapar's result ({e}); written by another version? --force starts over",
+                    path.display(),
+                    i + 1
+                )
+            })
+        })
+        .collect()
 }
 
 pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
@@ -168,12 +184,12 @@ pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
     }
     std::fs::write(&params_path, &params).map_err(|e| Failure::Runtime(e.into()))?;
 
-    let done: Vec<Value> = load_runs(&runs_path).map_err(Failure::Runtime)?;
-    let finished: std::collections::BTreeSet<_> = done.iter().filter_map(key_of).collect();
+    let done = load_runs(&runs_path).map_err(Failure::Input)?;
+    let finished: std::collections::BTreeSet<_> = done.iter().map(key_of).collect();
     let mut todo = VecDeque::new();
     for (ci, c) in sweep.configs.iter().enumerate() {
         for run in 0..sweep.runs {
-            let key = (c.experiment.clone(), c.env.clone(), c.method.name().to_string(), u64::from(run));
+            let key = (c.experiment.clone(), c.env.clone(), c.method, run);
             if !finished.contains(&key) {
                 todo.push_back(Job { config: ci, run, seed: sweep.seed.wrapping_add(u64::from(run)) });
             }
@@ -190,7 +206,7 @@ pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
     let started = Instant::now();
     let executed = execute(&sweep, &out, todo, args.jobs, args.in_process, &runs_path)?;
     let wall = started.elapsed().as_secs_f64();
-    let all = load_runs(&runs_path).map_err(Failure::Runtime)?;
+    let all = load_runs(&runs_path).map_err(Failure::Input)?;
     crate::report::write_all(&sweep, &out, &all, kind).map_err(Failure::Runtime)?;
     eprintln!("experiment {}: ran {executed} runs in {wall:.1} s; results in {}", sweep.name, out.display());
     Ok(())
@@ -323,7 +339,7 @@ fn execute(
         for (job, result) in rx {
             match result {
                 Ok(r) => {
-                    let line = record(sweep, job.config, job.run, &r).and_then(|v| serde_json::to_string(&v));
+                    let line = serde_json::to_string(&record(sweep, job.config, job.run, &r));
                     match line {
                         Ok(mut line) => {
                             line.push('\n');
@@ -393,15 +409,47 @@ fn one_run(sweep: &Sweep, out: &Path, job: &Job, in_process: bool) -> Result<Run
 }
 
 /// Group stored runs by configuration, in sweep order.
-pub fn by_config<'a>(sweep: &Sweep, runs: &'a [Value]) -> BTreeMap<usize, Vec<&'a Value>> {
-    let mut out: BTreeMap<usize, Vec<&Value>> = BTreeMap::new();
-    for v in runs {
-        if let Some((e, env, m, _)) = key_of(v)
-            && let Some(ci) =
-                sweep.configs.iter().position(|c| c.experiment == e && c.env == env && c.method.name() == m)
+pub fn by_config<'a>(sweep: &Sweep, runs: &'a [RunRecord]) -> BTreeMap<usize, Vec<&'a RunRecord>> {
+    let mut out: BTreeMap<usize, Vec<&RunRecord>> = BTreeMap::new();
+    for r in runs {
+        if let Some(ci) = sweep
+            .configs
+            .iter()
+            .position(|c| c.experiment == r.experiment && c.env == r.env && c.method == r.result.method)
         {
-            out.entry(ci).or_default().push(v);
+            out.entry(ci).or_default().push(r);
         }
     }
     out
+}
+
+#[cfg(test)]
+pub mod tests {
+    use super::*;
+
+    /// A real result: a few ticks of a one-worker scenario in process.
+    pub fn a_result() -> RunResult {
+        let text = "[framework]\nseed = 1\n[arena]\nwidth_m = 1.0\nheight_m = 1.0\n[workers]\ncount = 1\n";
+        let sc = std::sync::Arc::new(Scenario::from_toml(text, "t.toml").expect("valid"));
+        let mut sim = chapar_core::runner::Simulation::new(sc, Method::STATIC);
+        sim.run(Some(3));
+        sim.result()
+    }
+
+    #[test]
+    fn runs_read_back_typed_and_a_line_of_another_shape_is_an_error_naming_it() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("runs.jsonl");
+        let rec = RunRecord { experiment: "exp2".into(), env: "3g3b".into(), run: 4, result: a_result() };
+        let line = serde_json::to_string(&rec).expect("json");
+        std::fs::write(&path, format!("{line}\n{line}\n{{\"torn")).expect("write");
+        let back = load_runs(&path).expect("loads");
+        assert_eq!(back, vec![rec.clone(), rec.clone()], "the torn last line is dropped");
+        // A result whose field was renamed (as an older or newer chapar would write it).
+        let renamed = line.replacen("\"absorption_pct\"", "\"absorbed_pct\"", 1);
+        assert_ne!(renamed, line);
+        std::fs::write(&path, format!("{line}\n{renamed}\n")).expect("write");
+        let e = load_runs(&path).expect_err("refused").to_string();
+        assert!(e.contains("line 2") && e.contains("absorption_pct") && e.contains("--force"), "{e}");
+    }
 }

@@ -15,6 +15,7 @@ use tokio::process::{Child, Command};
 use chapar_bus::{Behaviour, RunEnv};
 use chapar_core::metrics::RunResult;
 use chapar_core::scenario::{AgentRef, Method, Role, Scenario};
+use chapar_view::control::{FromWorld, ToWorld, pace_text};
 
 use crate::Failure;
 
@@ -50,10 +51,6 @@ pub struct Live {
     pub hub: std::sync::Arc<crate::viewer::Hub>,
     pub pace_rx: tokio::sync::mpsc::UnboundedReceiver<f64>,
     pub pace: f64,
-}
-
-fn pace_arg(p: f64) -> String {
-    if p.is_finite() { p.to_string() } else { "max".into() }
 }
 
 /// A fresh run id: this process, a counter, and the clock (lowercase hex, ≤ 24 characters).
@@ -132,7 +129,7 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         world_cmd.arg("--record").arg(path);
     }
     if let Some(l) = &live {
-        world_cmd.args(["--live", "--pace", &pace_arg(l.pace)]);
+        world_cmd.args(["--live", "--pace", &pace_text(l.pace)]);
     }
     world_cmd.stdin(Stdio::piped());
     let mut world = world_cmd.spawn().map_err(|e| Failure::Runtime(anyhow!("cannot start world-server: {e}")))?;
@@ -144,7 +141,7 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
     let ready =
         tokio::time::timeout(Duration::from_secs(60), tokio::io::AsyncBufReadExt::read_line(&mut stdout, &mut first))
             .await;
-    if !matches!(ready, Ok(Ok(n)) if n > 0 && first.trim() == "ready") {
+    if !matches!(ready, Ok(Ok(n)) if n > 0 && FromWorld::parse(&first) == FromWorld::Ready) {
         stop_all(&mut world, &mut []).await;
         return Err(Failure::Runtime(anyhow!("world-server did not start (said {:?})", first.trim())));
     }
@@ -192,7 +189,7 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         })?;
         // Tell the world the agent's pid, so that it notices even a death before the agent joins.
         if let (Some(stdin), Some(pid)) = (world_stdin.as_mut(), child.id()) {
-            let line = format!("{} {pid}\n", chapar_bus::link::node_name(a));
+            let line = format!("{}\n", ToWorld::Pid { node: chapar_bus::link::node_name(a), pid: pid as i32 });
             let _ = tokio::io::AsyncWriteExt::write_all(stdin, line.as_bytes()).await;
         }
         agents.push(child);
@@ -203,7 +200,7 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         tokio::spawn(async move {
             while let Some(p) = l.pace_rx.recv().await {
                 let Some(stdin) = world_stdin.as_mut() else { break };
-                let line = format!("pace {}\n", pace_arg(p));
+                let line = format!("{}\n", ToWorld::Pace(p));
                 if tokio::io::AsyncWriteExt::write_all(stdin, line.as_bytes()).await.is_err() {
                     break;
                 }
@@ -217,15 +214,11 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         let mut result = String::new();
         let mut line = String::new();
         while matches!(tokio::io::AsyncBufReadExt::read_line(&mut stdout, &mut line).await, Ok(n) if n > 0) {
-            let text = line.trim_end();
-            match (
-                &hub,
-                text.strip_prefix(chapar_view::record::LIVE_TICK),
-                text.strip_prefix(chapar_view::record::LIVE_SCENE),
-            ) {
-                (Some(h), Some(tick), _) => h.push_tick(tick),
-                (Some(h), None, Some(scene)) => h.set_scene(scene),
-                _ => result.push_str(text),
+            match (&hub, FromWorld::parse(&line)) {
+                (Some(h), FromWorld::Tick(tick)) => h.push_tick(tick),
+                (Some(h), FromWorld::Scene(scene)) => h.set_scene(scene),
+                (_, FromWorld::Result(text)) => result.push_str(text),
+                _ => {}
             }
             line.clear();
         }

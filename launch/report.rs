@@ -9,10 +9,11 @@ use std::path::Path;
 use anyhow::Context;
 use serde_json::Value;
 
+use chapar_core::metrics::Outcome;
 use chapar_core::scenario::Method;
 
 use crate::claims::{Claim, PaperNumbers};
-use crate::experiment::by_config;
+use crate::experiment::{RunRecord, by_config};
 use crate::plots::{self, Bar, Series};
 use crate::stats::{Estimate, PerRun};
 use crate::sweep::Sweep;
@@ -46,15 +47,15 @@ fn csv_field(s: &str) -> String {
 }
 
 /// One CSV per experiment: experiment, env, method, run, seed first, then every metric.
-fn write_csvs(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
+fn write_csvs(sweep: &Sweep, out: &Path, runs: &[RunRecord]) -> anyhow::Result<()> {
     let grouped = by_config(sweep, runs);
     let mut per_exp: BTreeMap<&str, Vec<BTreeMap<String, String>>> = BTreeMap::new();
     for (ci, rows) in &grouped {
-        let mut rows: Vec<&&Value> = rows.iter().collect();
-        rows.sort_by_key(|v| v.get("run").and_then(Value::as_u64));
-        for v in rows {
+        let mut rows: Vec<&&RunRecord> = rows.iter().collect();
+        rows.sort_by_key(|r| r.run);
+        for r in rows {
             let mut flat = BTreeMap::new();
-            flatten("", v, &mut flat);
+            flatten("", &serde_json::to_value(r)?, &mut flat);
             per_exp.entry(sweep.configs[*ci].experiment.as_str()).or_default().push(flat);
         }
     }
@@ -77,14 +78,6 @@ fn write_csvs(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
         std::fs::write(&path, text).with_context(|| format!("write {}", path.display()))?;
     }
     Ok(())
-}
-
-fn num(v: &Value, path: &[&str]) -> Option<f64> {
-    let mut x = v;
-    for p in path {
-        x = x.get(p)?;
-    }
-    x.as_f64()
 }
 
 /// The paper's measures of one configuration, and ours, one value per run (keyed by the run's
@@ -122,49 +115,39 @@ pub struct Measures {
 }
 
 impl Measures {
-    pub fn of(runs: &[&Value]) -> Self {
+    pub fn of(runs: &[&RunRecord]) -> Self {
         let mut m = Measures::default();
-        for (k, v) in runs.iter().enumerate() {
-            let run = v.get("run").and_then(Value::as_u64).unwrap_or(k as u64);
-            let push = |dst: &mut PerRun, path: &[&str]| {
-                if let Some(x) = num(v, path) {
+        for rec in runs {
+            let (run, r) = (u64::from(rec.run), &rec.result);
+            let push = |dst: &mut PerRun, x: Option<f64>| {
+                if let Some(x) = x {
                     dst.insert(run, x);
                 }
             };
-            push(&mut m.successful, &["before_threshold", "successful"]);
-            push(&mut m.green_found, &["before_threshold", "green_spots_found"]);
-            push(&mut m.deployed_green, &["before_threshold", "deployed_in_green"]);
-            push(&mut m.absorption, &["after_threshold", "absorption_pct"]);
-            push(&mut m.eventually_working, &["after_threshold", "eventually_working_pct"]);
-            push(&mut m.saturation, &["coverage", "saturation_events"]);
-            push(&mut m.displaced, &["coverage", "displaced"]);
-            push(&mut m.starved, &["coverage", "starved_spots_at_end"]);
-            push(&mut m.all_found_tick, &["coverage", "all_spots_found_tick"]);
-            push(&mut m.fill, &["coverage", "mean_fill_pct_after_threshold"]);
-            push(&mut m.trips_reached, &["trips", "all", "reached_pct"]);
-            push(&mut m.trip_ticks, &["trips", "all", "mean_ticks_reached"]);
-            if v.get("coverage").is_some() {
-                m.all_found
-                    .insert(run, if num(v, &["coverage", "all_spots_found_tick"]).is_some() { 1.0 } else { 0.0 });
+            let (b, a, c) = (&r.before_threshold, &r.after_threshold, &r.coverage);
+            push(&mut m.successful, Some(f64::from(b.successful)));
+            push(&mut m.green_found, Some(f64::from(b.green_spots_found)));
+            push(&mut m.deployed_green, Some(f64::from(b.deployed_in_green)));
+            push(&mut m.absorption, a.absorption_pct);
+            push(&mut m.eventually_working, a.eventually_working_pct);
+            push(&mut m.saturation, Some(f64::from(c.saturation_events)));
+            push(&mut m.displaced, Some(f64::from(c.displaced)));
+            push(&mut m.starved, Some(f64::from(c.starved_spots_at_end)));
+            push(&mut m.all_found_tick, c.all_spots_found_tick.map(|t| t as f64));
+            push(&mut m.fill, c.mean_fill_pct_after_threshold);
+            push(&mut m.trips_reached, r.trips.all.reached_pct);
+            push(&mut m.trip_ticks, r.trips.all.mean_ticks_reached);
+            push(&mut m.all_found, Some(if c.all_spots_found_tick.is_some() { 1.0 } else { 0.0 }));
+            let count = |o: Outcome| r.robots.iter().filter(|x| x.outcome == Some(o)).count();
+            let absorbed = count(Outcome::Absorbed);
+            let unabsorbed = count(Outcome::Unabsorbed) + count(Outcome::WorkingAfterReturn);
+            if absorbed + unabsorbed > 0 {
+                push(&mut m.absorption_survivors, Some(100.0 * absorbed as f64 / (absorbed + unabsorbed) as f64));
             }
-            if let Some(robots) = v.get("robots").and_then(Value::as_array) {
-                let count =
-                    |o: &str| robots.iter().filter(|r| r.get("outcome").and_then(Value::as_str) == Some(o)).count();
-                let absorbed = count("absorbed");
-                let unabsorbed = count("unabsorbed") + count("working_after_return");
-                if absorbed + unabsorbed > 0 {
-                    m.absorption_survivors.insert(run, 100.0 * absorbed as f64 / (absorbed + unabsorbed) as f64);
-                }
-            }
-            if let (Some(spots), Some(uncovered)) =
-                (v.get("spots").and_then(Value::as_array), num(v, &["coverage", "uncovered_spots_at_end"]))
-            {
-                m.covered.insert(run, spots.len() as f64 - uncovered);
-                let found: Vec<f64> =
-                    spots.iter().filter_map(|s| s.get("first_found_tick").and_then(Value::as_f64)).collect();
-                if !found.is_empty() {
-                    m.found_tick.insert(run, found.iter().sum::<f64>() / found.len() as f64);
-                }
+            push(&mut m.covered, Some(r.spots.len() as f64 - f64::from(c.uncovered_spots_at_end)));
+            let found: Vec<f64> = r.spots.iter().filter_map(|s| s.first_found_tick).map(|t| t as f64).collect();
+            if !found.is_empty() {
+                push(&mut m.found_tick, Some(found.iter().sum::<f64>() / found.len() as f64));
             }
         }
         m
@@ -204,7 +187,7 @@ fn all_found(m: &Measures) -> String {
     }
 }
 
-fn paper_numbers(sweep: &Sweep, runs: &[Value]) -> PaperNumbers {
+fn paper_numbers(sweep: &Sweep, runs: &[RunRecord]) -> PaperNumbers {
     let mut n = PaperNumbers::default();
     for (ci, rows) in by_config(sweep, runs) {
         let c = &sweep.configs[ci];
@@ -234,7 +217,7 @@ pub enum Kind {
 }
 
 /// Measures by (environment, method), for the studies whose configurations are labelled so.
-fn by_env(sweep: &Sweep, runs: &[Value]) -> BTreeMap<(String, Method), Measures> {
+fn by_env(sweep: &Sweep, runs: &[RunRecord]) -> BTreeMap<(String, Method), Measures> {
     by_config(sweep, runs)
         .into_iter()
         .map(|(ci, rows)| ((sweep.configs[ci].env.clone(), sweep.configs[ci].method), Measures::of(&rows)))
@@ -275,7 +258,7 @@ fn sensitivity_section(s: &mut String, m: &BTreeMap<(String, Method), Measures>)
     }
 }
 
-fn sensitivity_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
+fn sensitivity_figures(sweep: &Sweep, out: &Path, runs: &[RunRecord]) -> anyhow::Result<()> {
     let m = by_env(sweep, runs);
     let panels: Vec<plots::Panel> = crate::sweep::KNOBS
         .iter()
@@ -394,11 +377,10 @@ fn md_table(s: &mut String, header: &[&str], rows: impl IntoIterator<Item = Vec<
     }
 }
 
-fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
+fn summary(sweep: &Sweep, runs: &[RunRecord], kind: Kind) -> String {
     let is_paper = kind == Kind::Paper;
     let mut s = String::new();
-    let modes: std::collections::BTreeSet<&str> =
-        runs.iter().filter_map(|v| v.get("mode").and_then(Value::as_str)).collect();
+    let modes: std::collections::BTreeSet<&str> = runs.iter().map(|r| r.result.mode.as_str()).collect();
     let _ = writeln!(s, "# {} — summary\n", if is_paper { "Paper reproduction" } else { sweep.name.as_str() });
     let _ = writeln!(
         s,
@@ -453,7 +435,7 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
             claim_lines(&mut s, crate::claims::claims(&paper_numbers(sweep, runs)));
         }
         Kind::Robustness => {
-            let threshold = runs.first().and_then(|v| v.get("threshold_tick")).and_then(Value::as_u64).unwrap_or(0);
+            let threshold = runs.first().map_or(0, |r| r.result.threshold_tick);
             let _ = writeln!(
                 s,
                 "Failures happen at the threshold (tick {threshold}), when unsuccessful workers start deciding. Absorption (as in every result) is over the workers alive and unsuccessful at the threshold, so a worker failed at the threshold counts as not absorbed; *of survivors* leaves the failed ones out. The claims below are judged on the survivors.\n"
@@ -512,11 +494,9 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
                         .find(|(ci, _)| &sweep.configs[**ci] == c)
                         .map(|(_, r)| r.as_slice())
                         .unwrap_or(&[]);
-                    let spots =
-                        group.first().and_then(|v| v.get("spots")).and_then(Value::as_array).map_or(0, Vec::len);
-                    let agents =
-                        group.first().and_then(|v| v.get("robots")).and_then(Value::as_array).map_or(0, Vec::len);
-                    let tps: Vec<f64> = group.iter().filter_map(|v| num(v, &["perf", "ticks_per_s"])).collect();
+                    let spots = group.first().map_or(0, |r| r.result.spots.len());
+                    let agents = group.first().map_or(0, |r| r.result.robots.len());
+                    let tps: Vec<f64> = group.iter().map(|r| r.result.perf.ticks_per_s).collect();
                     vec![
                         c.env.trim_start_matches("n-").to_string(),
                         c.method.to_string(),
@@ -581,7 +561,7 @@ fn summary(sweep: &Sweep, runs: &[Value], kind: Kind) -> String {
     s
 }
 
-fn paper_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
+fn paper_figures(sweep: &Sweep, out: &Path, runs: &[RunRecord]) -> anyhow::Result<()> {
     let n = paper_numbers(sweep, runs);
     let x: Vec<String> = EXP1_ENVS.iter().map(|(e, _)| e.to_uppercase()).collect();
     let series = |f: fn(&Measures) -> &PerRun| -> Vec<Series> {
@@ -627,7 +607,7 @@ fn paper_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
     Ok(())
 }
 
-fn sweep_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
+fn sweep_figures(sweep: &Sweep, out: &Path, runs: &[RunRecord]) -> anyhow::Result<()> {
     let grouped = by_config(sweep, runs);
     let bars = |f: fn(&Measures) -> &PerRun| -> Vec<Bar> {
         grouped
@@ -657,7 +637,7 @@ fn sweep_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
     Ok(())
 }
 
-fn ablation_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
+fn ablation_figures(sweep: &Sweep, out: &Path, runs: &[RunRecord]) -> anyhow::Result<()> {
     let m = by_env(sweep, runs);
     let bars: Vec<Bar> = methods_of(sweep)
         .into_iter()
@@ -677,7 +657,7 @@ fn ablation_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result
     )
 }
 
-fn robustness_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
+fn robustness_figures(sweep: &Sweep, out: &Path, runs: &[RunRecord]) -> anyhow::Result<()> {
     let m = by_env(sweep, runs);
     let x: Vec<String> = crate::sweep::ROBUSTNESS_WORKER_FAILURES.iter().map(|k| k.to_string()).collect();
     let series = |f: fn(&Measures) -> &PerRun| -> Vec<Series> {
@@ -748,7 +728,7 @@ struct ScaleData {
     ticks_per_s: BTreeMap<(u32, Method), Vec<f64>>,
 }
 
-fn scale_measures(sweep: &Sweep, runs: &[Value]) -> ScaleData {
+fn scale_measures(sweep: &Sweep, runs: &[RunRecord]) -> ScaleData {
     let mut sizes = Vec::new();
     let mut m = BTreeMap::new();
     let mut tps = BTreeMap::new();
@@ -758,7 +738,7 @@ fn scale_measures(sweep: &Sweep, runs: &[Value]) -> ScaleData {
         if !sizes.contains(&n) {
             sizes.push(n);
         }
-        tps.insert((n, c.method), rows.iter().filter_map(|v| num(v, &["perf", "ticks_per_s"])).collect());
+        tps.insert((n, c.method), rows.iter().map(|r| r.result.perf.ticks_per_s).collect());
         m.insert((n, c.method), Measures::of(&rows));
     }
     sizes.sort_unstable();
@@ -766,7 +746,7 @@ fn scale_measures(sweep: &Sweep, runs: &[Value]) -> ScaleData {
 }
 
 /// PAPER F4 on a scale sweep's runs: smallest against largest swarm.
-pub fn scale_claims(sweep: &Sweep, runs: &[Value]) -> Vec<Claim> {
+pub fn scale_claims(sweep: &Sweep, runs: &[RunRecord]) -> Vec<Claim> {
     let ScaleData { sizes, measures, .. } = scale_measures(sweep, runs);
     match (sizes.first(), sizes.last()) {
         (Some(&lo), Some(&hi)) => crate::claims::scale_claims(lo, hi, &measures),
@@ -774,7 +754,7 @@ pub fn scale_claims(sweep: &Sweep, runs: &[Value]) -> Vec<Claim> {
     }
 }
 
-fn scale_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()> {
+fn scale_figures(sweep: &Sweep, out: &Path, runs: &[RunRecord]) -> anyhow::Result<()> {
     let ScaleData { sizes, measures: m, ticks_per_s: tps } = scale_measures(sweep, runs);
     let x: Vec<String> = sizes.iter().map(u32::to_string).collect();
     let series = |f: &dyn Fn(u32, Method) -> Estimate| -> Vec<Series> {
@@ -820,7 +800,7 @@ fn scale_figures(sweep: &Sweep, out: &Path, runs: &[Value]) -> anyhow::Result<()
 }
 
 /// Everything an experiment writes from `runs`.
-pub fn write_all(sweep: &Sweep, out: &Path, runs: &[Value], kind: Kind) -> anyhow::Result<()> {
+pub fn write_all(sweep: &Sweep, out: &Path, runs: &[RunRecord], kind: Kind) -> anyhow::Result<()> {
     write_csvs(sweep, out, runs)?;
     let path = out.join("summary.md");
     std::fs::write(&path, summary(sweep, runs, kind)).with_context(|| format!("write {}", path.display()))?;
@@ -851,11 +831,15 @@ mod tests {
 
     #[test]
     fn measures_are_kept_by_run_whatever_the_order_of_the_file() {
-        let runs: Vec<Value> = [3u64, 0, 2]
+        let runs: Vec<RunRecord> = [3u32, 0, 2]
             .iter()
-            .map(|&r| serde_json::json!({"run": r, "after_threshold": {"absorption_pct": r as f64 * 10.0}}))
+            .map(|&run| {
+                let mut result = crate::experiment::tests::a_result();
+                result.after_threshold.absorption_pct = Some(f64::from(run) * 10.0);
+                RunRecord { experiment: "exp2".into(), env: "3g3b".into(), run, result }
+            })
             .collect();
-        let refs: Vec<&Value> = runs.iter().collect();
+        let refs: Vec<&RunRecord> = runs.iter().collect();
         let m = Measures::of(&refs);
         assert_eq!(m.absorption.values(), vec![0.0, 20.0, 30.0]);
         assert_eq!(m.absorption.get(3), Some(30.0));

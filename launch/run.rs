@@ -43,12 +43,12 @@ pub struct RunArgs {
     /// ticks on the wall clock and late agents keep their last command.
     #[arg(long, value_enum, default_value_t = Mode::Lockstep)]
     pub mode: Mode,
-    /// Fail an agent at a tick by killing its process: robot:3@400, courier:1@300,
+    /// Fail an agent at a tick by killing its process: worker:3@400, courier:1@300,
     /// station:2@600, random-worker:3@200..800 (drawn from the seed). Repeatable.
     #[arg(long = "kill", value_name = "SPEC")]
     pub kill: Vec<String>,
     /// Test hook: run this agent with another behaviour than its controller:
-    /// `robot:3=hostile`, `robot:2=exit-before-joining`, `robot:4=stop-at=50`. Repeatable.
+    /// `worker:3=hostile`, `worker:2=exit-before-joining`, `worker:4=stop-at=50`. Repeatable.
     #[arg(long = "hook", hide = true, value_parser = parse_hook)]
     pub hooks: Vec<(AgentRef, Behaviour)>,
     /// Test hook: how long the world waits for a silent agent before failing it (ms).
@@ -126,7 +126,7 @@ pub fn method_help() -> String {
 }
 
 fn parse_hook(s: &str) -> Result<(AgentRef, Behaviour), String> {
-    let (who, what) = s.split_once('=').ok_or_else(|| format!("`{s}` is not AGENT=BEHAVIOUR (robot:3=hostile)"))?;
+    let (who, what) = s.split_once('=').ok_or_else(|| format!("`{s}` is not AGENT=BEHAVIOUR (worker:3=hostile)"))?;
     Ok((who.parse()?, what.parse()?))
 }
 

@@ -22,6 +22,7 @@ use chapar_core::runner::{AgentSet, Answers, Frame, Hooks, Runner};
 use chapar_core::scenario::Method;
 use chapar_core::view::Scene;
 use chapar_core::world::{Action, Delivery, World};
+use chapar_view::control::ToWorld;
 use chapar_view::{Tap, TapOutputs};
 
 #[derive(Debug, Parser)]
@@ -39,7 +40,7 @@ struct Args {
     #[arg(long)]
     run: String,
     /// A planned failure, executed by really killing the agent's process at that tick
-    /// (`robot:3@400`, `courier:1@300`, `station:2@600`, `random-worker:3@200..800`).
+    /// (`worker:3@400`, `courier:1@300`, `station:2@600`, `random-worker:3@200..800`).
     #[arg(long = "kill", value_name = "SPEC")]
     kill: Vec<String>,
     /// Tick on the wall clock (one control period per tick); late agents keep their last
@@ -58,7 +59,7 @@ struct Args {
     #[arg(long)]
     live: bool,
     /// Ticks per second to pace the lockstep loop at (0: start paused); unpaced if absent.
-    #[arg(long, value_parser = chapar_view::record::parse_pace)]
+    #[arg(long, value_parser = chapar_view::control::parse_pace)]
     pace: Option<f64>,
     /// How long to wait for every agent to connect.
     #[arg(long, default_value_t = 60.0)]
@@ -369,7 +370,7 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
     {
         use std::io::Write as _;
         let mut out = std::io::stdout().lock();
-        let _ = writeln!(out, "ready").and_then(|()| out.flush());
+        let _ = writeln!(out, "{}", chapar_view::control::READY).and_then(|()| out.flush());
     }
     // The launcher writes "NODE PID" lines on our stdin as it starts the agents.
     // A live viewer's launcher also writes "pace TICKS_PER_S" lines.
@@ -377,13 +378,10 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
     let (pace_tx, pace_rx) = std::sync::mpsc::channel::<f64>();
     std::thread::spawn(move || {
         for line in std::io::stdin().lines().map_while(Result::ok) {
-            let Some((head, value)) = line.split_once(' ') else { continue };
-            let sent = if head == "pace" {
-                chapar_view::record::parse_pace(value).map_or(Ok(()), |p| pace_tx.send(p).map_err(|_| ()))
-            } else if let Ok(pid) = value.trim().parse() {
-                tx.send((head.to_string(), pid)).map_err(|_| ())
-            } else {
-                Ok(())
+            let sent = match ToWorld::parse(&line) {
+                Some(ToWorld::Pace(p)) => pace_tx.send(p).map_err(|_| ()),
+                Some(ToWorld::Pid { node, pid }) => tx.send((node, pid)).map_err(|_| ()),
+                None => Ok(()),
             };
             if sent.is_err() {
                 break;

@@ -7,7 +7,7 @@
 //!   One sample per tick holds every agent's sensors and inbox and every message once
 //!   ([`crate::frame`]); agents read their part in place.
 //! - `tick`: event, the world notifies every agent after publishing a frame.
-//! - `action/<role>-<id>`: publish-subscribe of `[u8]`, one per agent, the agent publishes, the
+//! - `action/<role>:<id>`: publish-subscribe of `[u8]`, one per agent, the agent publishes, the
 //!   world subscribes. The service an action arrives on is the sender's identity.
 //! - `ack`: event, agents notify the world after publishing their action.
 //!
@@ -216,9 +216,9 @@ impl RunEnv {
     }
 }
 
-/// The node name of an agent.
+/// The node name of an agent: its one spelling, `worker:3` (`AgentRef`'s).
 pub fn node_name(agent: AgentRef) -> String {
-    format!("{}-{}", agent.role, agent.id)
+    agent.to_string()
 }
 
 struct Services {

@@ -84,6 +84,7 @@ pub enum Outcome {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BeforeThreshold {
     pub successful: u32,
     /// Of `successful`: surveying a newly found spot at the threshold, then working in it.
@@ -94,6 +95,7 @@ pub struct BeforeThreshold {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AfterThreshold {
     pub unsuccessful: u32,
     /// Placed by decision making, before the first return (PAPER X2).
@@ -107,6 +109,7 @@ pub struct AfterThreshold {
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SpotResult {
     pub id: u16,
     pub color: Color,
@@ -117,6 +120,7 @@ pub struct SpotResult {
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RobotResult {
     pub id: u16,
     pub role: Role,
@@ -129,6 +133,7 @@ pub struct RobotResult {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Coverage {
     pub saturation_events: u32,
     /// Spot-ticks with more workers than the spot's capacity.
@@ -153,6 +158,7 @@ pub struct Coverage {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Energy {
     pub spent_ticks: f64,
     pub distance_m: f64,
@@ -160,6 +166,7 @@ pub struct Energy {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RadioResult {
     pub broadcasts: u64,
     pub deliveries: u64,
@@ -189,6 +196,7 @@ impl From<RadioCounters> for RadioResult {
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct FaultRecord {
     pub tick: u64,
     pub target: String,
@@ -198,6 +206,7 @@ pub struct FaultRecord {
 
 /// Trips of one kind (see the definitions).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 #[serde(default)]
 pub struct TripStats {
     pub started: u32,
@@ -218,6 +227,7 @@ pub struct TripStats {
 
 /// Trips by where they go.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 #[serde(default)]
 pub struct Trips {
     /// Workers to a spot chosen from their table (PAPER W5, PAPER W6, PAPER W7).
@@ -245,6 +255,7 @@ pub enum Detected {
 /// When the world decided an unplanned failure, on the wall clock (for measuring how fast a
 /// death is detected: the one who killed knows when it did).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Detection {
     pub target: String,
     pub tick: u64,
@@ -255,6 +266,7 @@ pub struct Detection {
 
 /// How fast the run went (not part of the deterministic result).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 #[serde(default)]
 pub struct Perf {
     /// Wall time of the tick loop.

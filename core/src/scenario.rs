@@ -237,7 +237,7 @@ struct RawMethod {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawFault {
-    /// `robot:3`, `courier:1`, `station:2`, or `random-worker:K` (K distinct workers).
+    /// `worker:3`, `courier:1`, `station:2`, or `random-worker:K` (K distinct workers).
     target: String,
     tick: Option<u64>,
     /// For `random-worker:K`: ticks drawn uniformly from this range, inclusive.
@@ -435,13 +435,14 @@ impl FromStr for AgentRef {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         let (role, id) =
-            s.split_once(':').ok_or_else(|| format!("`{s}` is not ROLE:ID (robot:3, courier:1, station:2)"))?;
+            s.split_once(':').ok_or_else(|| format!("`{s}` is not ROLE:ID (worker:3, courier:1, station:2)"))?;
         let role = match role {
-            "robot" | "worker" => Role::Worker,
+            // `robot` is the old spelling of `worker`, still read.
+            "worker" | "robot" => Role::Worker,
             "courier" => Role::Courier,
             "station" => Role::Station,
             _ => {
-                return Err(format!("unknown role `{role}` (expected robot, courier or station)"));
+                return Err(format!("unknown role `{role}` (expected worker, courier or station)"));
             }
         };
         let id: u16 = id.parse().map_err(|_| format!("`{id}` is not an id from 1 to 65535"))?;
@@ -459,7 +460,7 @@ pub struct Fault {
 }
 
 /// A planned failure as written in a scenario or on the command line (`--kill`):
-/// `robot:3@400`, `courier:1@300`, `station:2@600`, or `random-worker:3@200..800` (three
+/// `worker:3@400`, `courier:1@300`, `station:2@600`, or `random-worker:3@200..800` (three
 /// distinct workers, each at a tick drawn from the range; the draw comes from the run seed).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum FaultSpec {
@@ -472,7 +473,7 @@ impl FromStr for FaultSpec {
     fn from_str(s: &str) -> Result<Self, String> {
         let (target, when) = s
             .split_once('@')
-            .ok_or_else(|| format!("`{s}` is not TARGET@TICK (robot:3@400, random-worker:3@200..800)"))?;
+            .ok_or_else(|| format!("`{s}` is not TARGET@TICK (worker:3@400, random-worker:3@200..800)"))?;
         let tick = |t: &str| t.trim().parse::<u64>().map_err(|_| format!("`{t}` is not a tick"));
         if let Some(count) = target.strip_prefix("random-worker:") {
             let count: u16 = count.parse().map_err(|_| format!("`{count}` is not a number of workers"))?;
@@ -492,10 +493,7 @@ impl FromStr for FaultSpec {
 impl fmt::Display for FaultSpec {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            FaultSpec::At(x) => {
-                let role = if x.target.role == Role::Worker { "robot" } else { x.target.role.name() };
-                write!(f, "{role}:{}@{}", x.target.id, x.tick)
-            }
+            FaultSpec::At(x) => write!(f, "{}@{}", x.target, x.tick),
             FaultSpec::RandomWorkers { count, from_tick, to_tick } => {
                 write!(f, "random-worker:{count}@{from_tick}..{to_tick}")
             }
@@ -521,12 +519,6 @@ pub struct Scenario {
     pub faults: Vec<FaultSpec>,
     /// Where each of `faults` was given, for messages: `faults[2]` (the file), `--kill SPEC`.
     pub fault_sources: Vec<String>,
-}
-
-/// How a target is written in a fault spec: `robot:3`, `courier:1`, `station:2`.
-fn spec_target(a: AgentRef) -> String {
-    let role = if a.role == Role::Worker { "robot" } else { a.role.name() };
-    format!("{role}:{}", a.id)
 }
 
 /// Clearance kept between start positions, and between a start position and anything else.
@@ -647,7 +639,7 @@ impl Scenario {
                     } else {
                         format!(
                             "there is no {} under {method} (its {}s: {})",
-                            spec_target(x.target),
+                            x.target,
                             x.target.role,
                             same_role.join(", ")
                         )
@@ -677,11 +669,7 @@ impl Scenario {
                     Role::Station => self.stations.len() as u16,
                 };
                 if x.target.id > limit {
-                    return Err(format!(
-                        "there is no {}: the scenario has {limit} {}s",
-                        spec_target(x.target),
-                        x.target.role
-                    ));
+                    return Err(format!("there is no {}: the scenario has {limit} {}s", x.target, x.target.role));
                 }
             }
             FaultSpec::RandomWorkers { count, .. } => {

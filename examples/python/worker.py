@@ -88,7 +88,7 @@ class Link:
         cfg.global_cfg.service.cleanup_dead_nodes_on_open = False
         self.node = (
             iox2.NodeBuilder.new()
-            .name(iox2.NodeName.new(f"{role}-{ident}"))
+            .name(iox2.NodeName.new(env["CHAPAR_AGENT"]))
             .config(cfg)
             .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
             .create(iox2.ServiceType.Ipc)
@@ -99,7 +99,7 @@ class Link:
         self.sub = self.frames.subscriber_builder().buffer_size(4).create()
         self.tick = self.node.service_builder(name("tick")).event().open().listener_builder().create()
         self.ack = self.node.service_builder(name("ack")).event().open().notifier_builder().create()
-        actions = self.node.service_builder(name(f"action/{role}-{ident}")).publish_subscribe(bytes_).open()
+        actions = self.node.service_builder(name(f"action/{env['CHAPAR_AGENT']}")).publish_subscribe(bytes_).open()
         self.pub = (
             actions.publisher_builder()
             .initial_max_slice_len(8192)

@@ -86,9 +86,9 @@ fn a_kill_that_hits_nobody_is_refused_before_anything_starts() {
         (&["--method", "static", "--kill", "station:1@100"][..], "there are no stations under static"),
         (&["--method", "static", "--kill", "courier:1@100"][..], "there are no couriers under static"),
         (&["--method", "decentralized", "--kill", "station:4@100"][..], "there is no station:4 under decentralized"),
-        (&["--kill", "robot:3@5000"][..], "tick 5000 is past the run's end"),
+        (&["--kill", "worker:3@5000"][..], "tick 5000 is past the run's end"),
         (&["--kill", "random-worker:11@100"][..], "11 workers to fail, but the scenario has 10"),
-        (&["--kill", "robot:99@100"][..], "there is no robot:99"),
+        (&["--kill", "worker:99@100"][..], "there is no worker:99"),
     ] {
         let o = output(chapar().arg("run").arg(&scenario).args(args).arg("--in-process"));
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));

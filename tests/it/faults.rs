@@ -33,7 +33,7 @@ fn planned_kills_of_a_worker_a_courier_and_a_station_are_reported_and_reproducib
         "--seed",
         "5",
         "--kill",
-        "robot:3@40",
+        "worker:3@40",
         "--kill",
         "courier:2@80",
         "--kill",
@@ -74,8 +74,17 @@ fn planned_kills_of_a_worker_a_courier_and_a_station_are_reported_and_reproducib
 fn a_planned_kill_really_kills_the_process_and_the_run_goes_on() {
     let _serial = serial();
     let run = run_id("pk");
-    let child =
-        spawn_paper_run(&["--json", "--method", "static", "--ticks", "3000", "--kill", "robot:2@30", "--run-id", &run]);
+    let child = spawn_paper_run(&[
+        "--json",
+        "--method",
+        "static",
+        "--ticks",
+        "3000",
+        "--kill",
+        "worker:2@30",
+        "--run-id",
+        &run,
+    ]);
     let robot2 = || robot_process(&run, 2).is_some();
     let world = || processes_with(&run).into_iter().any(|(_, c)| c.contains("world-server"));
     assert!(wait_for(Duration::from_secs(20), robot2), "robot 2 starts");
@@ -165,7 +174,7 @@ fn a_hung_agent_alive_but_silent_is_failed_at_the_reply_deadline() {
         "--run-id",
         &run,
         "--hook",
-        "robot:4=stop-at=50",
+        "worker:4=stop-at=50",
         "--reply-deadline-ms",
         "400",
     ]));
@@ -196,7 +205,7 @@ fn an_agent_that_dies_during_start_up_fails_at_tick_0_and_the_run_goes_on() {
         "--run-id",
         &run,
         "--hook",
-        "robot:2=exit-before-joining",
+        "worker:2=exit-before-joining",
     ]));
     assert!(o.status.success(), "{}", stderr(&o));
     let r: Value = serde_json::from_str(stdout(&o).trim()).expect("json");
@@ -211,7 +220,7 @@ fn an_agent_that_dies_during_start_up_fails_at_tick_0_and_the_run_goes_on() {
 #[test]
 fn hooks_are_checked_like_any_flag() {
     let scenario = repo("scenarios/paper/exp2-3g3b.toml");
-    for bad in ["robot:99=hostile", "robot:2=sleepy", "robot:2", "station:x=floor"] {
+    for bad in ["worker:99=hostile", "worker:2=sleepy", "worker:2", "station:x=floor"] {
         let o = output(chapar().arg("run").arg(&scenario).args(["--hook", bad]));
         assert_eq!(o.status.code(), Some(2), "{bad}: {}", stderr(&o));
     }
@@ -289,7 +298,7 @@ fn payloads_that_are_not_tables_are_dropped_and_counted_not_fatal() {
         "--ticks",
         "300",
         "--hook",
-        "robot:3=hostile",
+        "worker:3=hostile",
     ]));
     assert!(o.status.success(), "{}", stderr(&o));
     let r: Value = serde_json::from_str(stdout(&o).trim()).expect("json");

@@ -79,7 +79,7 @@ fn a_planned_failure_shows_in_the_result() {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("fault.toml");
     let text = std::fs::read_to_string(repo("scenarios/paper/exp2-3g3b.toml")).expect("read");
-    std::fs::write(&path, format!("{text}\n[[faults]]\ntarget = \"robot:2\"\ntick = 100\n")).expect("write");
+    std::fs::write(&path, format!("{text}\n[[faults]]\ntarget = \"worker:2\"\ntick = 100\n")).expect("write");
     let o = output(chapar().arg("run").arg(&path).args(["--in-process", "--json", "--ticks", "300"]));
     assert!(o.status.success(), "{}", stderr(&o));
     let r: Value = serde_json::from_str(stdout(&o).trim()).expect("json");

@@ -82,7 +82,7 @@ fn an_agent_of_another_protocol_version_is_refused_not_misread() {
         "--ticks",
         "50",
         "--hook",
-        "robot:4=hello-version=1",
+        "worker:4=hello-version=1",
     ]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let want = format!("worker:4 speaks chapar protocol 1; this world speaks {}", chapar_bus::frame::PROTOCOL_VERSION);

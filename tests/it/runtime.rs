@@ -199,7 +199,7 @@ fn realtime_keeps_a_late_agents_last_command_and_says_so_in_the_mode() {
         chapar()
             .arg("run")
             .arg(&path)
-            .args(["--json", "--mode", "realtime", "--run-id", &run, "--hook", "robot:3=stop-at=30"])
+            .args(["--json", "--mode", "realtime", "--run-id", &run, "--hook", "worker:3=stop-at=30"])
             .args(["--reply-deadline-ms", "500", "--record"])
             .arg(&rec),
     );

@@ -23,7 +23,7 @@ fn record(path: &Path, extra: &[&str]) -> Value {
         chapar()
             .arg("run")
             .arg(repo(PAPER))
-            .args(["--method", "decentralized", "--ticks", "400", "--kill", "robot:3@150", "--json", "--record"])
+            .args(["--method", "decentralized", "--ticks", "400", "--kill", "worker:3@150", "--json", "--record"])
             .arg(path)
             .args(extra),
     );
@@ -47,7 +47,7 @@ fn a_recording_holds_the_runs_true_poses_in_both_runtimes() {
     assert_eq!(a.ticks, b.ticks, "same scenario and seed: the same snapshots, multi-process or in-process");
     // And they are the world's true poses: step the same run here and compare every tick.
     let mut sc = Scenario::load(&repo(PAPER)).expect("scenario").with_overrides(None, Some(400));
-    sc.add_fault("robot:3@150").expect("fault spec");
+    sc.add_fault("worker:3@150").expect("fault spec");
     let mut sim = Simulation::new(Arc::new(sc), Method::DECENTRALIZED);
     let mut snap = Snapshot::default();
     for recorded in &a.ticks {

@@ -31,24 +31,7 @@ pub const TOPIC_TICK: &str = "/chapar/tick";
 pub const TOPIC_FAULT: &str = "/chapar/fault";
 pub const TOPIC_RESULT: &str = "/chapar/result";
 
-/// Prefixes of the lines a world-server writes for a live viewer (`--live`).
-pub const LIVE_SCENE: &str = "S ";
-pub const LIVE_TICK: &str = "V ";
-
-/// The slowest pace a viewed run takes, in ticks per second (slower would be a pause).
-pub const MIN_PACE: f64 = 0.01;
-
-/// A pace as the viewer, `chapar run --pace` and the world's `pace` lines write it: ticks per
-/// second (`MIN_PACE` or more), 0 to pause, or `max` (unpaced, infinite).
-pub fn parse_pace(text: &str) -> Result<f64, String> {
-    match text.trim() {
-        "max" => Ok(f64::INFINITY),
-        t => match t.parse::<f64>() {
-            Ok(v) if v == 0.0 || (v >= MIN_PACE && v.is_finite()) => Ok(v),
-            _ => Err(format!("`{t}` is not a pace (0 to pause, {MIN_PACE} or more ticks per second, or `max`)")),
-        },
-    }
-}
+pub use crate::control::{LIVE_SCENE, LIVE_TICK, MIN_PACE, parse_pace};
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {

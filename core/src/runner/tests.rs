@@ -18,7 +18,7 @@ height_m = 3.0
 [workers]
 count = 2
 [[faults]]
-target = "robot:2"
+target = "worker:2"
 tick = 4
 "#;
 

@@ -160,11 +160,16 @@ fn methods_are_read_by_name_and_number_and_fault_specs_print_as_written() {
         assert_eq!(m.to_string(), m.name());
     }
     assert!("6".parse::<Method>().is_err() && "Static".parse::<Method>().is_err());
-    for spec in ["robot:3@400", "courier:1@300", "station:2@600", "random-worker:3@200..800"] {
+    // One spelling for an agent: `worker:3`, as results, node names and logs write it; the old
+    // `robot:3` is still read, and written the one way.
+    let old: FaultSpec = "robot:3@400".parse().expect("the old spelling");
+    assert_eq!(old.to_string(), "worker:3@400");
+    assert_eq!("robot:3".parse::<AgentRef>().map(|a| a.to_string()), Ok("worker:3".to_string()));
+    for spec in ["worker:3@400", "courier:1@300", "station:2@600", "random-worker:3@200..800"] {
         let f: FaultSpec = spec.parse().expect("a spec");
         assert_eq!(f.to_string(), spec);
     }
-    assert_eq!("worker:3@4".parse::<FaultSpec>().map(|f| f.to_string()), Ok("robot:3@4".to_string()));
+    assert_eq!("worker:3@4".parse::<FaultSpec>().map(|f| f.to_string()), Ok("worker:3@4".to_string()));
 }
 
 #[test]
@@ -349,7 +354,7 @@ fn a_radio_payload_limit_over_a_mebibyte_is_refused() {
 
 #[test]
 fn fault_targets_are_checked() {
-    let e = err(&format!("{BASE}\n[[faults]]\ntarget = \"robot:11\"\ntick = 5\n"));
+    let e = err(&format!("{BASE}\n[[faults]]\ntarget = \"worker:11\"\ntick = 5\n"));
     assert_eq!(e.field, "faults[0].target");
     let e = err(&format!("{BASE}\n[[faults]]\ntarget = \"drone:1\"\ntick = 5\n"));
     assert!(e.reason.contains("unknown role"), "{e}");
@@ -465,7 +470,7 @@ fn a_failure_that_would_hit_nobody_is_an_error_naming_where_it_was_given() {
     sc.add_fault("courier:2@10").expect("courier 2 exists");
     assert!(sc.check_faults_for(Method::DYNAMIC).expect_err("no couriers").contains("no couriers under dynamic"));
     let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
-    sc.add_fault("robot:3@1000").expect("robot 3 exists");
+    sc.add_fault("worker:3@1000").expect("robot 3 exists");
     let e = sc.check_faults_for(Method::STATIC).expect_err("past the end");
     assert!(e.contains("tick 1000 is past the run's end (ticks 0..999"), "{e}");
     let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
@@ -474,13 +479,13 @@ fn a_failure_that_would_hit_nobody_is_an_error_naming_where_it_was_given() {
     // A range that ends on the run's last tick hits workers, and so does a kill there.
     let mut sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
     sc.add_fault("random-worker:3@900..999").expect("a range");
-    sc.add_fault("robot:3@999").expect("robot 3 exists");
+    sc.add_fault("worker:3@999").expect("robot 3 exists");
     assert_eq!(sc.check_faults_for(Method::STATIC), Ok(()));
     // The user's own word for a worker, in every message.
-    let e = Scenario::from_toml(BASE, "base.toml").expect("valid").add_fault("robot:99@100").expect_err("no robot 99");
-    assert!(e.contains("there is no robot:99"), "{e}");
+    let e = Scenario::from_toml(BASE, "base.toml").expect("valid").add_fault("worker:99@100").expect_err("no robot 99");
+    assert!(e.contains("there is no worker:99"), "{e}");
     // In the file: the entry's place and a tick past the file's own run length.
-    let e = err(&format!("{BASE}\n[[faults]]\ntarget = \"robot:2\"\ntick = 1000\n"));
+    let e = err(&format!("{BASE}\n[[faults]]\ntarget = \"worker:2\"\ntick = 1000\n"));
     assert_eq!(e.field, "faults[0]");
     assert!(e.reason.contains("past the run's end"), "{e}");
     let file = Scenario::from_toml(&format!("{BASE}\n[[faults]]\ntarget = \"station:1\"\ntick = 5\n"), "f.toml")
@@ -523,6 +528,6 @@ fn limits_of_the_arena_the_nest_and_the_swarm() {
     )
     .expect("valid");
     assert_eq!(sc.faults, vec![FaultSpec::RandomWorkers { count: 2, from_tick: 10, to_tick: 20 }]);
-    let e = err(&format!("{BASE}\n[[faults]]\ntarget = \"robot:2\"\ntick_range = [10, 20]\n"));
+    let e = err(&format!("{BASE}\n[[faults]]\ntarget = \"worker:2\"\ntick_range = [10, 20]\n"));
     assert_eq!(e.field, "faults[0]", "a range is for random workers only: {e}");
 }

@@ -235,7 +235,7 @@ fn a_failed_robot_stays_as_an_obstacle() {
 
 #[test]
 fn planned_fault_happens_at_its_tick() {
-    let sc = scenario("[[faults]]\ntarget = \"robot:1\"\ntick = 7\n");
+    let sc = scenario("[[faults]]\ntarget = \"worker:1\"\ntick = 7\n");
     let mut w = World::new(sc, Method::STATIC);
     drive(&mut w, [1.0, 1.0], 6);
     assert!(w.bodies()[0].alive);
@@ -638,7 +638,7 @@ fn a_station_over_an_obstacle_neither_moves_nor_collides() {
 
 #[test]
 fn planned_failures_are_listed_by_tick() {
-    let sc = scenario("[[faults]]\ntarget = \"robot:1\"\ntick = 7\n");
+    let sc = scenario("[[faults]]\ntarget = \"worker:1\"\ntick = 7\n");
     let w = World::new(sc, Method::STATIC);
     assert_eq!(w.planned_at(7).collect::<Vec<_>>(), vec![0]);
     assert!(w.planned_at(6).next().is_none() && w.planned_at(0).next().is_none());
