@@ -235,9 +235,12 @@ fn sensitivity_section(s: &mut String, m: &BTreeMap<(String, Method), Measures>)
     let _ = writeln!(s, "{}\n", crate::claims::rules());
     for k in &crate::sweep::KNOBS {
         let _ = writeln!(s, "### {} — {}\n", k.name, k.what);
+        let mut header = vec!["level"];
+        header.extend(Method::paper_methods().map(Method::name));
+        header.push("the paper's order");
         md_table(
             s,
-            &["level", "static", "dynamic", "decentralized", "centralized", "the paper's order"],
+            &header,
             k.levels.iter().map(|&level| {
                 let env = crate::sweep::knob_env(k, level);
                 let a = |meth| m.get(&(env.clone(), meth)).map(|x| x.absorption.clone()).unwrap_or_default();

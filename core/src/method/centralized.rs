@@ -2,8 +2,7 @@
 //! couriers visit it only when their table gains a row. Its workers are method 1's or method
 //! 2's (`[method] chapar_workers`, PAPER C3).
 
-use super::{Chapar, Forage, Paper, Rules, d1_redraw};
-use crate::scenario::ChaparWorkers;
+use super::{Chapar, Forage, Paper, Rules, c3_forage};
 
 #[derive(Debug)]
 pub struct Centralized;
@@ -22,8 +21,6 @@ impl Rules for Centralized {
         Some(Chapar { periodic_visits: false }) // PAPER K2
     }
     fn forage_tick(&self, f: &mut Forage<'_>) {
-        if f.params.chapar_workers == ChaparWorkers::Dynamic {
-            d1_redraw(f); // PAPER C3
-        }
+        c3_forage(f); // PAPER C3
     }
 }

@@ -3,8 +3,7 @@
 //! `courier_visit_period_ticks`. Its workers are method 1's or method 2's
 //! (`[method] chapar_workers`, PAPER C3).
 
-use super::{Chapar, Forage, Paper, Rules, d1_redraw};
-use crate::scenario::ChaparWorkers;
+use super::{Chapar, Forage, Paper, Rules, c3_forage};
 
 #[derive(Debug)]
 pub struct Decentralized;
@@ -23,8 +22,6 @@ impl Rules for Decentralized {
         Some(Chapar { periodic_visits: true }) // PAPER C2
     }
     fn forage_tick(&self, f: &mut Forage<'_>) {
-        if f.params.chapar_workers == ChaparWorkers::Dynamic {
-            d1_redraw(f); // PAPER C3
-        }
+        c3_forage(f); // PAPER C3
     }
 }

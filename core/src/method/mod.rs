@@ -120,6 +120,14 @@ pub fn d1_redraw(f: &mut Forage<'_>) {
     }
 }
 
+/// PAPER C3: the workers of methods 3 and 4 are method 1's or method 2's, as the scenario says
+/// (`[method] chapar_workers`): those of method 2 re-draw (PAPER D1).
+pub fn c3_forage(f: &mut Forage<'_>) {
+    if f.params.chapar_workers == crate::scenario::ChaparWorkers::Dynamic {
+        d1_redraw(f);
+    }
+}
+
 /// A task-allocation method: a handle on its entry in [`REGISTRY`]. Ordered by number.
 #[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct Method(u8);
