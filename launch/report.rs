@@ -345,12 +345,13 @@ fn ablation_diffs(s: &mut String, m: &BTreeMap<(String, Method), Measures>) {
         let _ = writeln!(s, "Not shown: a method's runs are missing.");
         return;
     };
-    let rows: [(&str, Pick, f64); 5] = [
+    // After-threshold measures only: the methods differ only in decisions, which begin at the
+    // threshold.
+    let rows: [(&str, Pick, f64); 4] = [
         ("absorption %", |x| &x.absorption, crate::judge::POINTS_TOL),
         ("eventually working %", |x| &x.eventually_working, crate::judge::POINTS_TOL),
         ("mean fill after T %", |x| &x.fill, crate::judge::POINTS_TOL),
-        ("successful robots", |x| &x.successful, crate::judge::ROBOTS_TOL),
-        ("robots deployed in green", |x| &x.deployed_green, crate::judge::ROBOTS_TOL),
+        ("saturation events", |x| &x.saturation, crate::judge::ROBOTS_TOL),
     ];
     md_table(
         s,
