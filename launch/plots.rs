@@ -27,7 +27,22 @@ pub const BLUE_: RGBColor = RGBColor(31, 119, 180);
 pub const ORANGE_: RGBColor = RGBColor(255, 127, 14);
 pub const GREEN_: RGBColor = RGBColor(44, 160, 44);
 pub const RED_: RGBColor = RGBColor(214, 39, 40);
-pub const PALETTE: [RGBColor; 4] = [BLUE_, ORANGE_, GREEN_, RED_];
+/// Series colours in order (matplotlib's tab10); a series past the last takes the first again.
+pub const PALETTE: [RGBColor; 8] = [
+    BLUE_,
+    ORANGE_,
+    GREEN_,
+    RED_,
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+/// The colour of series `i`.
+pub fn color(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
 
 /// What the y axis shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -251,7 +266,7 @@ where
     let note = bars_note(bars.iter().map(|b| &b.value));
     let mut chart = categorical_chart(area, title, y_label, &labels, top, &note)?;
     for (i, b) in bars.iter().enumerate() {
-        let color = PALETTE[i % PALETTE.len()];
+        let color = color(i);
         let x = i as f64;
         if b.value.mean.is_finite() {
             chart

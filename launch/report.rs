@@ -273,7 +273,7 @@ fn sensitivity_figures(sweep: &Sweep, out: &Path, runs: &[RunRecord]) -> anyhow:
                 .enumerate()
                 .map(|(i, &meth)| Series {
                     name: format!("{} {meth}", meth.number()),
-                    color: plots::PALETTE[i],
+                    color: plots::color(i),
                     points: k
                         .levels
                         .iter()
@@ -670,7 +670,7 @@ fn robustness_figures(sweep: &Sweep, out: &Path, runs: &[RunRecord]) -> anyhow::
             .enumerate()
             .map(|(i, &meth)| Series {
                 name: format!("method {} ({meth})", meth.number()),
-                color: plots::PALETTE[i],
+                color: plots::color(i),
                 points: crate::sweep::ROBUSTNESS_WORKER_FAILURES
                     .iter()
                     .map(|k| m.get(&(format!("workers-{k}"), meth)).map_or_else(|| Estimate::of(&[]), |x| f(x).est()))
@@ -767,7 +767,7 @@ fn scale_figures(sweep: &Sweep, out: &Path, runs: &[RunRecord]) -> anyhow::Resul
             .enumerate()
             .map(|(i, &meth)| Series {
                 name: format!("method {} ({meth})", meth.number()),
-                color: plots::PALETTE[i],
+                color: plots::color(i),
                 points: sizes.iter().map(|&n| f(n, meth)).collect(),
             })
             .collect()
