@@ -172,11 +172,7 @@ impl Method {
 
     /// "static, dynamic, … or nearest-needed", for messages.
     pub fn names() -> String {
-        let names: Vec<&str> = Method::all().map(Method::name).collect();
-        match names.split_last() {
-            Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
-            _ => names.join(""),
-        }
+        or_list(&Method::all().map(Method::name).collect::<Vec<_>>())
     }
 
     /// Each method's number, name and summary, a line each (`--method` help).
@@ -185,6 +181,14 @@ impl Method {
             .map(|m| format!("{} {}: {}", m.number(), m.name(), m.rules().summary()))
             .collect::<Vec<_>>()
             .join("\n")
+    }
+}
+
+/// "a, b or c"; "a" alone; "" for none.
+fn or_list(names: &[&str]) -> String {
+    match names.split_last() {
+        Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
+        _ => names.join(""),
     }
 }
 

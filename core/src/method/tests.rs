@@ -35,6 +35,15 @@ fn serde_json_like(m: Method) -> String {
 }
 
 #[test]
+fn a_method_prints_its_name_in_debug_too_and_lists_read_naturally() {
+    assert_eq!(format!("{:?} {}", Method::STATIC, Method::CENTRALIZED), "static centralized");
+    assert_eq!(format!("{:?}", Method::all().collect::<Vec<_>>()).matches(", ").count(), REGISTRY.len() - 1);
+    assert_eq!(or_list(&["a", "b", "c"]), "a, b or c");
+    assert_eq!(or_list(&["a"]), "a");
+    assert_eq!(or_list(&[]), "");
+}
+
+#[test]
 fn unknown_methods_are_refused_with_the_list() {
     for bad in ["", "0", "6", "Static", "nearest_needed", "method-1"] {
         let e = bad.parse::<Method>().expect_err(bad);
@@ -142,5 +151,16 @@ fn only_dynamic_workers_redraw_at_the_mark() {
         let mut f = Forage { foraging_ticks: 2 * period, table: &t, color: &mut color, rng: &mut rng, params: &p };
         m.rules().forage_tick(&mut f);
         assert_eq!(color == Color::Black, redraws, "{m} (chapar workers dynamic: {chapar_dynamic})");
+    }
+}
+
+#[test]
+fn docs_methods_md_lists_every_method_with_its_summary_and_paper_value() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/methods.md");
+    let doc = std::fs::read_to_string(path).expect("docs/methods.md");
+    for m in Method::all() {
+        let paper = m.paper().map_or("—".to_string(), |p| format!("{} %", p.absorption_pct));
+        let row = format!("| {} | `{}` | {} | {paper} |", m.number(), m.name(), m.rules().summary());
+        assert!(doc.contains(&row), "docs/methods.md lacks the row {row}");
     }
 }

@@ -198,3 +198,24 @@ fn an_agent_that_never_joined_fails_at_tick_zero() {
     assert_eq!((res.perf.detections[0].tick, res.perf.detections[0].how), (0, Detected::BeforeJoining));
     assert!(!r.world().bodies()[0].alive);
 }
+
+#[test]
+fn a_detection_is_stamped_with_the_wall_clock_in_milliseconds() {
+    let before = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).expect("clock").as_secs_f64();
+    let mut r =
+        Runner::with_agents(world(), Scripted { mute_from: u64::MAX, dead: Some((1, 0)), ..Scripted::default() });
+    r.run_until(2, &mut ()).expect("runs");
+    let res = r.finish().expect("finishes");
+    let ms = res.perf.detections[0].unix_ms;
+    assert!((ms - 1000.0 * before).abs() < 5000.0, "{ms} ms against {before} s");
+}
+
+#[test]
+fn in_one_process_a_planned_kill_is_the_bodys_failure_and_always_done() {
+    let mut c = Controllers(Vec::new());
+    assert_eq!(c.kill(0), Ok(true));
+    assert_eq!(
+        c.finish(&Frame { tick: 0, over: true, sensors: &[], alive: &[], delivery: &Delivery::default() }),
+        Ok(())
+    );
+}

@@ -531,3 +531,36 @@ fn limits_of_the_arena_the_nest_and_the_swarm() {
     let e = err(&format!("{BASE}\n[[faults]]\ntarget = \"worker:2\"\ntick_range = [10, 20]\n"));
     assert_eq!(e.field, "faults[0]", "a range is for random workers only: {e}");
 }
+
+#[test]
+fn a_controller_is_resolved_beside_the_scenario_and_must_exist() {
+    let dir = std::env::temp_dir().join(format!("chapar-controller-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let text = |c: &str| {
+        format!(
+            "[framework]\nseed = 1\n[arena]\nwidth_m = 2.0\nheight_m = 2.0\n[workers]\ncount = 2\ncontroller = {c:?}\n[couriers]\ncount = 1\n"
+        )
+    };
+    let file = dir.join("s.toml");
+    std::fs::write(dir.join("agent"), "#!/bin/sh\n").expect("agent");
+    std::fs::write(&file, text("agent")).expect("write");
+    let sc = Scenario::load(&file).expect("loads");
+    assert_eq!(sc.workers.controller.as_deref(), Some(dir.join("agent").as_path()), "relative to the file");
+    assert_eq!(sc.couriers.controller, None, "ours by default");
+    std::fs::write(&file, text("missing")).expect("write");
+    let e = Scenario::load(&file).expect_err("no such program");
+    assert_eq!(e.field, "workers.controller");
+    assert!(e.reason.contains("no such program") && e.reason.contains("missing"), "{e}");
+    let abs = dir.join("agent").display().to_string();
+    std::fs::write(&file, text(&abs)).expect("write");
+    assert_eq!(
+        Scenario::load(&file).expect("absolute").workers.controller.as_deref(),
+        Some(dir.join("agent").as_path())
+    );
+    // Parsed without a file, the path is kept as written; an empty one is refused.
+    let sc = Scenario::from_toml(&text("agent"), "t.toml").expect("parses");
+    assert_eq!(sc.workers.controller.as_deref(), Some(std::path::Path::new("agent")));
+    let e = Scenario::from_toml(&text(" "), "t.toml").expect_err("empty");
+    assert!(e.field == "workers.controller" && e.reason.contains("is empty"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
