@@ -189,6 +189,18 @@ mod tests {
     }
 
     #[test]
+    fn bytes_are_counted_per_broadcast_and_per_delivery() {
+        let mut m = medium(false, 0.0);
+        // Node 0 is heard by 1 and 2; node 3 by nobody.
+        let nodes = [node(1.0, 1.0), node(1.2, 1.0), node(1.0, 1.2), node(2.9, 2.9)];
+        let offers = [Offer { from: 0, range_m: 0.5, len: 10 }, Offer { from: 3, range_m: 0.5, len: 7 }];
+        assert_eq!(heard(&mut m, &nodes, &offers, &[]).len(), 2);
+        assert_eq!((m.counters.bytes, m.counters.bytes_delivered), (17, 20));
+        heard(&mut m, &nodes, &offers, &[]);
+        assert_eq!((m.counters.bytes, m.counters.bytes_delivered), (34, 40), "counters add up over ticks");
+    }
+
+    #[test]
     fn the_range_is_inclusive_at_its_boundary() {
         // Exactly representable: 0.5 m apart, a range of 0.5 m.
         let mut m = medium(false, 0.0);

@@ -354,6 +354,7 @@ fn trips_are_counted_by_kind_and_unfinished_ones_judged_by_their_deadline() {
     assert_eq!((st.started, st.in_progress, st.reached_pct), (1, 1, None), "nothing judged yet");
     let a = t.all;
     assert_eq!((a.started, a.reached, a.overdue, a.in_progress), (8, 2, 1, 1));
+    assert_eq!((a.redirected, a.timed_out, a.not_reached, a.failed), (1, 1, 1, 1), "every kind summed");
     assert_eq!(a.reached_pct, Some(40.0), "2 of 2 + 1 timed out + 1 not reached + 1 overdue");
     assert_eq!(a.mean_ticks_reached, Some(35.0));
     // At tick 79 the charger trip is still within its deadline.
