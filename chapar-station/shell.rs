@@ -28,10 +28,10 @@ pub fn agent_main(
         }
     };
     let agents = sc.agent_list(method);
-    if !agents.contains(&me) {
+    let Some(index) = agents.iter().position(|a| *a == me) else {
         eprintln!("{me}: error: there is no {me} in {} under method {method}", scenario.display());
         return ExitCode::from(2);
-    }
+    };
     let mut controller = Agent::new(&sc, method, me);
     let env = match RunEnv::new(run) {
         Ok(env) => env,
@@ -61,12 +61,11 @@ pub fn agent_main(
                 });
             }
         };
-    let index = agents.iter().position(|a| *a == me).unwrap_or(0);
     let version = match behaviour {
         Behaviour::HelloVersion(v) => v,
         _ => chapar_bus::frame::PROTOCOL_VERSION,
     };
-    match chapar_bus::link::serve_agent_speaking(env, me, index, agents.len(), version, step) {
+    match chapar_bus::link::serve_agent_as(env, me, index, agents.len(), version, step) {
         Ok(AgentEnd::Over | AgentEnd::Failed) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{me}: error: {e}");

@@ -82,9 +82,9 @@ pub struct RunRecord {
 }
 
 /// A finished run with its place in the sweep.
-pub fn record(sweep: &Sweep, config: usize, run: u32, result: &RunResult) -> RunRecord {
+pub fn record(sweep: &Sweep, config: usize, run: u32, result: RunResult) -> RunRecord {
     let c = &sweep.configs[config];
-    RunRecord { experiment: c.experiment.clone(), env: c.env.clone(), run, result: result.clone() }
+    RunRecord { experiment: c.experiment.clone(), env: c.env.clone(), run, result }
 }
 
 fn key_of(r: &RunRecord) -> (String, String, Method, u32) {
@@ -339,7 +339,7 @@ fn execute(
         for (job, result) in rx {
             match result {
                 Ok(r) => {
-                    let line = serde_json::to_string(&record(sweep, job.config, job.run, &r));
+                    let line = serde_json::to_string(&record(sweep, job.config, job.run, r));
                     match line {
                         Ok(mut line) => {
                             line.push('\n');

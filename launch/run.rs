@@ -76,11 +76,11 @@ pub struct RunArgs {
 
 /// A starting pace: as the viewer's, but not 0 (a run cannot start paused from the command line).
 fn parse_pace(s: &str) -> Result<f64, String> {
-    match chapar_view::record::parse_pace(s)? {
+    match chapar_view::control::parse_pace(s)? {
         0.0 => Err(format!(
             "`{}` is not a pace to start at ({} or more ticks per second, or `max`)",
             s.trim(),
-            chapar_view::record::MIN_PACE
+            chapar_view::control::MIN_PACE
         )),
         v => Ok(v),
     }

@@ -229,7 +229,7 @@ async fn pace(State(hub): State<Arc<Hub>>, Query(q): Query<PaceQuery>) -> Respon
     let Some(tx) = hub.pace_tx.as_ref() else {
         return (StatusCode::CONFLICT, "a replay has no world to pace").into_response();
     };
-    let value = match chapar_view::record::parse_pace(&q.value) {
+    let value = match chapar_view::control::parse_pace(&q.value) {
         Ok(v) => v,
         Err(why) => return (StatusCode::BAD_REQUEST, why).into_response(),
     };

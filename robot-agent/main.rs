@@ -1,5 +1,5 @@
 //! `robot-agent`: one worker or courier as its own process. A thin shell (`docs/style.md` 2):
-//! parse flags, build the `core` controller, and let `chapar_bus::serve_agent` feed it frames
+//! parse flags, build the `core` controller, and let `chapar_bus::link::serve_agent_as` feed it frames
 //! until the world says the run is over. Started by `chapar run`; exit 0 at the end of the run,
 //! 2 on bad input, 1 when the bus fails or the world-server disappears.
 

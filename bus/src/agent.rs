@@ -18,7 +18,7 @@ use std::process::ExitCode;
 use chapar_core::scenario::{AgentRef, Color};
 use chapar_core::world::{Action, Inbox, Sensors};
 
-use crate::link::{AgentEnd, RunEnv, serve_agent_at};
+use crate::link::{AgentEnd, RunEnv, serve_agent_as};
 
 /// Who this agent is in its run, as the launcher says in the environment.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -81,7 +81,12 @@ impl Me {
 /// call `step` with its sensors and inbox and send back the action, until the run is over or
 /// the world fails it. Exit 0 then; 2 when the environment is not a chapar run's; 1 when the
 /// bus fails (the world gone, another protocol version).
-pub fn run(mut step: impl FnMut(&Sensors, Inbox<'_>) -> Action) -> ExitCode {
+pub fn run(step: impl FnMut(&Sensors, Inbox<'_>) -> Action) -> ExitCode {
+    run_as(|_| step)
+}
+
+/// [`run`], with the step made from who the agent is (its colour, its id), once it is known.
+pub fn run_as<F: FnMut(&Sensors, Inbox<'_>) -> Action>(make: impl FnOnce(&Me) -> F) -> ExitCode {
     crate::process::die_with_parent();
     let me = match Me::from_env() {
         Ok(me) => me,
@@ -97,7 +102,9 @@ pub fn run(mut step: impl FnMut(&Sensors, Inbox<'_>) -> Action) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match serve_agent_at(env, me.agent, me.index, me.agents, |s, inbox, a| *a = step(s, inbox)) {
+    let mut step = make(&me);
+    let version = crate::frame::PROTOCOL_VERSION;
+    match serve_agent_as(env, me.agent, me.index, me.agents, version, |s, inbox, a| *a = step(s, inbox)) {
         Ok(AgentEnd::Over | AgentEnd::Failed) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{}: error: {e}", me.agent);

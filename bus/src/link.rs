@@ -792,22 +792,13 @@ pub fn serve_agent(
 ) -> Result<AgentEnd, BusError> {
     let index =
         agents.iter().position(|a| *a == me).ok_or_else(|| BusError::Ipc(format!("{me} is not part of this run")))?;
-    serve_agent_at(env, me, index, agents.len(), step)
+    serve_agent_as(env, me, index, agents.len(), frame::PROTOCOL_VERSION, step)
 }
 
-/// [`serve_agent`] for the agent of record `index` of a run of `agents` agents.
-pub fn serve_agent_at(
-    env: RunEnv,
-    me: AgentRef,
-    index: usize,
-    agents: usize,
-    step: impl FnMut(&chapar_core::world::Sensors, chapar_core::world::Inbox<'_>, &mut Action),
-) -> Result<AgentEnd, BusError> {
-    serve_agent_speaking(env, me, index, agents, frame::PROTOCOL_VERSION, step)
-}
-
-/// [`serve_agent_at`], saying hello as an agent of protocol `version`.
-pub fn serve_agent_speaking(
+/// [`serve_agent`] for the agent of record `index` of a run of `agents` agents, saying hello
+/// as an agent of protocol `version` (ours: [`frame::PROTOCOL_VERSION`]; another one only in
+/// the tests of the world's refusal).
+pub fn serve_agent_as(
     env: RunEnv,
     me: AgentRef,
     index: usize,

@@ -200,10 +200,7 @@ impl<A: AgentSet> Runner<A> {
                 Some(start + period * (tick as u32 + 1))
             }
         };
-        self.world.sense_all(&mut self.sensors);
-        for (a, b) in self.alive.iter_mut().zip(self.world.bodies()) {
-            *a = b.alive;
-        }
+        self.sense();
         let frame = Frame { tick, over: false, sensors: &self.sensors, alive: &self.alive, delivery: &self.delivery };
         let answers = self.agents.exchange(&frame, &mut self.actions, &mut self.got, until)?;
         for &i in &answers.dead {
@@ -250,10 +247,7 @@ impl<A: AgentSet> Runner<A> {
     /// `perf` holds the failures the world found; its `mode` and the rest of `perf` are the
     /// caller's.
     pub fn finish(&mut self) -> Result<RunResult, A::Error> {
-        self.world.sense_all(&mut self.sensors);
-        for (a, b) in self.alive.iter_mut().zip(self.world.bodies()) {
-            *a = b.alive;
-        }
+        self.sense();
         let frame = Frame {
             tick: self.world.tick(),
             over: true,
@@ -270,6 +264,14 @@ impl<A: AgentSet> Runner<A> {
     /// The result so far (`mode` and `perf` are left for the caller).
     pub fn result(&self) -> RunResult {
         self.recorder.finish(&self.world, self.world.method())
+    }
+
+    /// Every agent's sensors and whether it is alive, for the frame of this tick.
+    fn sense(&mut self) {
+        self.world.sense_all(&mut self.sensors);
+        for (a, b) in self.alive.iter_mut().zip(self.world.bodies()) {
+            *a = b.alive;
+        }
     }
 
     /// An unplanned failure the world decided now, with the wall-clock time (the one who

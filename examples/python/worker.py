@@ -167,7 +167,7 @@ def main():
     working, turning, expected = False, 0, 0
     frame = link.first_frame()
     while True:
-        magic, version, flags, tick, agents, _messages, _entries = struct.unpack_from("<IHHQIII", frame, 0)
+        magic, version, flags, tick, agents, _messages, entries = struct.unpack_from("<IHHQIII", frame, 0)
         if magic != FRAME_MAGIC or version != PROTOCOL:
             sys.exit(f"worker: error: a frame of protocol {version}, I speak {PROTOCOL}")
         if flags & 1:  # the run is over: say goodbye and leave
@@ -185,7 +185,7 @@ def main():
             return
         start, count = struct.unpack_from("<II", frame, at + 100)
         inbox_at = HEADER + agents * AGENT_REC
-        msgs_at = inbox_at + 4 * _entries
+        msgs_at = inbox_at + 4 * entries
         for k in range(count):
             (m,) = struct.unpack_from("<I", frame, inbox_at + 4 * (start + k))
             _role, _, _id, off, length = struct.unpack_from("<BBHII", frame, msgs_at + m * MSG_REC)

@@ -31,7 +31,7 @@ pub const TOPIC_TICK: &str = "/chapar/tick";
 pub const TOPIC_FAULT: &str = "/chapar/fault";
 pub const TOPIC_RESULT: &str = "/chapar/result";
 
-pub use crate::control::{LIVE_SCENE, LIVE_TICK, MIN_PACE, parse_pace};
+use crate::control::{LIVE_SCENE, LIVE_TICK};
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
