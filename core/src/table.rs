@@ -500,7 +500,32 @@ mod tests {
         t.leave(0, 12);
         t.leave(0, 13);
         let r = t.rows()[0];
-        assert_eq!((r.deployed, r.needed, r.time), (2, 1, 13));
+        assert_eq!((r.deployed, r.needed, r.time, r.occupied), (2, 1, 13, true), "two still there: occupied");
+    }
+
+    #[test]
+    fn a_table_holds_at_most_max_rows_merged_decoded_or_discovered() {
+        // MAX_ROWS distinct spots: a full table.
+        let spots = |from: usize, n: usize| -> Vec<Row> {
+            (from..from + n).map(|k| row(Color::Green, (k % 16) as f64, (k / 16) as f64, 1)).collect()
+        };
+        let mut full = Table::new();
+        assert_eq!(full.merge(&spots(0, MAX_ROWS)), MergeOutcome { added: MAX_ROWS, replaced: 0 });
+        // A new spot heard, or discovered, by a full table is not added; a known one still merges.
+        let mut newer = spots(0, 1)[0];
+        newer.time = 9;
+        let out = full.merge(&[spots(MAX_ROWS, 1)[0], newer]);
+        assert_eq!((out, full.rows().len()), (MergeOutcome { added: 0, replaced: 1 }, MAX_ROWS));
+        assert_eq!(full.discover(spots(MAX_ROWS + 1, 1)[0]), None);
+        // Exactly MAX_ROWS rows decode; the encoder's own output is the reference.
+        let bytes = full.encode();
+        assert_eq!(decode(&bytes).map(|rows| rows.len()), Ok(MAX_ROWS));
+        // One more (a length prefix of MAX_ROWS + 1, the rows after it) is refused by its length.
+        let config = bincode::config::standard();
+        let wire: Vec<WireRow> = spots(0, MAX_ROWS + 1).iter().map(WireRow::from).collect();
+        let mut over = vec![WIRE_MAGIC, WIRE_VERSION, 0];
+        over.extend(bincode::serde::encode_to_vec(&wire, config).expect("encodes"));
+        assert_eq!(decode(&over), Err(WireError::TooManyRows(MAX_ROWS + 1)));
     }
 
     #[test]

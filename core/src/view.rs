@@ -195,6 +195,14 @@ mod tests {
             }
             links += snap.links.len();
             working += snap.occupancy.iter().map(|&n| usize::from(n)).sum::<usize>();
+            // A spot's occupancy: the live robots working inside it, no one else.
+            for (s, &n) in snap.occupancy.iter().enumerate() {
+                let inside =
+                    sim.world().bodies().iter().filter(|b| {
+                        b.alive && b.status == Status::Working && sim.world().spot_at(b.pos) == Some(s as u16)
+                    });
+                assert_eq!(usize::from(n), inside.count(), "spot {s} at tick {}", snap.tick);
+            }
             let n = snap.agents.len() as u32;
             assert!(snap.links.iter().all(|&[f, t]| f < n && t < n && f != t));
         }

@@ -528,10 +528,48 @@ count = {n}
         let mut nav = follow(0.01);
         nav.step(&sensed(1, [0.99, 1.01], 0.0, right), goal, &drive);
         assert!(matches!(nav.nav, Some(Nav::Follow { .. })), "{:?}", nav.nav);
+        // On the line and nearer, but by less than PROGRESS_M: stays.
+        let mut nav = follow(0.01);
+        nav.step(&sensed(1, [1.0 + 0.5 * PROGRESS_M, 1.01], 0.0, right), goal, &drive);
+        assert!(matches!(nav.nav, Some(Nav::Follow { .. })), "{:?}", nav.nav);
         // On the line and nearer: leaves.
         let mut nav = follow(0.01);
         nav.step(&sensed(1, [1.5, 1.01], -0.1, right), goal, &drive);
         assert!(matches!(nav.nav, Some(Nav::Seek { .. })), "{:?}", nav.nav);
+    }
+
+    #[test]
+    fn a_goal_behind_is_faced_on_the_spot_before_driving() {
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        let clear = [drive.sensor_range_m; 8];
+        // The goal straight behind, then a little to the left: turns on the spot; ahead: drives.
+        for (heading, turns) in [(std::f64::consts::PI, true), (-0.6, true), (-0.4, false), (0.0, false)] {
+            let mut nav = Navigator::default();
+            let w = nav.step(&sensed(0, [1.0, 1.0], heading, clear), [2.0, 1.0], &drive);
+            assert_eq!(w[0] + w[1] == 0.0, turns, "heading {heading}: {w:?}");
+        }
+    }
+
+    #[test]
+    fn a_robot_that_moves_more_than_a_share_of_its_wheels_distance_is_not_stalled() {
+        // Each tick the robot covers 40 % of what its wheels drove (above STALL_SHARE): it never
+        // backs off; at 20 % it does.
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        let clear = [drive.sensor_range_m; 8];
+        for (share, backs) in [(0.4, false), (0.2, true)] {
+            let mut nav = Navigator::default();
+            let mut x = 0.5;
+            let mut backed = false;
+            for t in 0..10 {
+                let w = nav.step(&sensed(t, [x, 1.0], 0.0, clear), [2.5, 1.0], &drive);
+                backed |= w[0] + w[1] < 0.0;
+                let wheels_m = drive.wheel_radius_m * (w[0] + w[1]) / 2.0 * drive.period_s;
+                x += share * wheels_m.max(0.0);
+            }
+            assert_eq!(backed, backs, "moving {share} of the wheels' distance");
+        }
     }
 
     #[test]

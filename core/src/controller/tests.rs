@@ -446,7 +446,27 @@ fn c2_periodic_visits_are_spread_over_the_period_by_id() {
             let expect = if *phase == 0 { 100 } else { *phase };
             assert_eq!(first, Some(expect), "courier {id}, stagger {stagger}");
         }
+        // Tick 0 is not a visit, though it is a multiple of the period: nothing to hand over yet.
+        let mut c = Courier::new(CourierParams::new(&sc, Method::DECENTRALIZED, 1), Rng::stream(1, 2, 3));
+        c.step(&sensors(0, [2.5, 2.5]), Inbox::EMPTY);
+        assert!(!c.heading_to_station(), "stagger {stagger}: no visit at tick 0");
     }
+}
+
+#[test]
+fn c2_the_hand_over_distance_is_a_share_of_the_stations_range() {
+    // A station of 0.5 m range: the courier hands over inside 0.8 x 0.5 m = 0.4 m.
+    let sc = scenario(&format!(
+        "{ONE_SPOT}\n[couriers]\ncount = 1\n[[stations]]\ncenter_m = [0.5, 0.5]\nrange_m = 0.5\nmethods = [\"decentralized\"]\n"
+    ));
+    let mut c = Courier::new(CourierParams::new(&sc, Method::DECENTRALIZED, 1), Rng::stream(1, 2, 3));
+    let d = delivery_of(&[(AgentRef { role: Role::Worker, id: 4 }, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
+    c.step(&sensors(2, [2.0, 0.5]), d.source(0).inbox());
+    assert!(c.heading_to_station(), "a new row: to the station");
+    c.step(&sensors(3, [0.95, 0.5]), Inbox::EMPTY);
+    assert!(c.heading_to_station(), "0.45 m away: still on its way");
+    let a = c.step(&sensors(4, [0.85, 0.5]), Inbox::EMPTY);
+    assert!(!c.heading_to_station() && a.message.is_some(), "0.35 m: hands over its table");
 }
 
 #[test]

@@ -519,8 +519,24 @@ fn limits_of_the_arena_the_nest_and_the_swarm() {
         (0.15, Vec2::new(0.15, 0.15)),
         "a quarter of the width"
     );
+    // ... or a quarter of the height, when that is the shorter side.
+    let flat = "[framework]\n[arena]\nwidth_m = 0.8\nheight_m = 0.6\n[workers]\ncount = 1\n";
+    let sc = Scenario::from_toml(flat, "flat.toml").expect("valid");
+    assert_eq!(
+        (sc.chargers[0].radius_m, sc.chargers[0].center),
+        (0.15, Vec2::new(0.15, 0.15)),
+        "a quarter of the height"
+    );
     let sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
     assert_eq!(sc.chargers[0].radius_m, 0.2);
+    // Ten thousand workers, and a thousand physics substeps, are the most accepted.
+    let workers = |n: u32| format!("[framework]\n[arena]\nwidth_m = 200.0\nheight_m = 200.0\n[workers]\ncount = {n}\n");
+    assert_eq!(Scenario::from_toml(&workers(10_000), "w.toml").expect("at the limit").workers.count, 10_000);
+    assert_eq!(err(&workers(10_001)).field, "workers.count");
+    let substeps = |n: u32| replaced("seed = 1", &format!("seed = 1\nphysics_substeps = {n}"));
+    let sc = Scenario::from_toml(&substeps(1000), "s.toml").expect("at the limit");
+    assert_eq!(sc.framework.physics_substeps, 1000);
+    assert_eq!(err(&substeps(1001)).field, "framework.physics_substeps");
     // A random-worker failure in the file takes a tick range.
     let sc = Scenario::from_toml(
         &format!("{BASE}\n[[faults]]\ntarget = \"random-worker:2\"\ntick_range = [10, 20]\n"),

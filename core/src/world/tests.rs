@@ -527,14 +527,101 @@ fn a_trip_to_a_goal_outside_any_spot_is_reached_near_it_and_a_charger_is_the_one
     w.step(std::slice::from_ref(&go), &mut d);
     w.step(&[Action::default()], &mut d);
     assert!(matches!(trip_events(&mut w)[1], Event::TripEnded { outcome: TripOutcome::NotReached, .. }));
-    // Home to the far charger, standing in it: reached (the near one is not the goal).
-    let mut w = World::new(sc, Method::STATIC);
-    let home = trip_to(TripKind::Charger, [2.5, 2.5]);
-    place(&mut w, 0, 2.45, 2.5, 0.0);
-    w.step(std::slice::from_ref(&home), &mut d);
-    w.step(std::slice::from_ref(&home), &mut d);
-    w.step(&[Action::default()], &mut d);
-    assert!(matches!(trip_events(&mut w)[1], Event::TripEnded { outcome: TripOutcome::Reached, .. }));
+    // Home to the far charger, standing in it: reached (the near one is not the goal), whichever
+    // of the two the file lists first.
+    let swapped = scenario(
+        "[[chargers]]\ncenter_m = [2.5, 2.5]\nradius_m = 0.2\n[[chargers]]\ncenter_m = [0.4, 0.4]\nradius_m = 0.2\n",
+    );
+    for sc in [sc, swapped] {
+        let mut w = World::new(sc, Method::STATIC);
+        let home = trip_to(TripKind::Charger, [2.5, 2.5]);
+        place(&mut w, 0, 2.45, 2.5, 0.0);
+        w.step(std::slice::from_ref(&home), &mut d);
+        w.step(std::slice::from_ref(&home), &mut d);
+        w.step(&[Action::default()], &mut d);
+        assert!(matches!(trip_events(&mut w)[1], Event::TripEnded { outcome: TripOutcome::Reached, .. }));
+    }
+}
+
+#[test]
+fn each_proximity_sensor_looks_along_its_own_angle() {
+    // Turned so that sensor k faces the wall x = 0 square on, 3 cm from it: sensor k reads
+    // 3 cm, whatever k.
+    let sc = scenario("");
+    let r = sc.robot.radius_m;
+    for (k, a) in PROXIMITY_ANGLES_RAD.iter().enumerate() {
+        let mut w = World::new(sc.clone(), Method::STATIC);
+        place(&mut w, 0, r + 0.03, 1.5, std::f64::consts::PI - a);
+        let mut s = Vec::new();
+        w.sense_all(&mut s);
+        assert!((s[0].proximity_m[k] - 0.03).abs() < 1e-9, "ps{k}: {}", s[0].proximity_m[k]);
+    }
+}
+
+#[test]
+fn a_station_and_a_failed_robot_feel_nothing() {
+    // A station is not a body (it stands over anything); a failed robot's sensors are off.
+    let sc = scenario(
+        "[couriers]\ncount = 0\n[[stations]]\ncenter_m = [0.05, 1.5]\nrange_m = 0.3\nmethods = [\"decentralized\"]\n",
+    );
+    let mut w = World::new(sc.clone(), Method::DECENTRALIZED);
+    assert_eq!(w.agents()[1].agent.role, Role::Station);
+    let r = sc.robot.radius_m;
+    place(&mut w, 0, r + 0.01, 2.0, std::f64::consts::PI);
+    let mut s = Vec::new();
+    w.sense_all(&mut s);
+    assert!(s[0].proximity_m[0] < 0.02, "alive, by the wall: sees it");
+    assert_eq!(s[1].proximity_m, [sc.robot.proximity_range_m; 8], "the station, by the wall");
+    w.fail(0, false);
+    w.sense_all(&mut s);
+    assert_eq!(s[0].proximity_m, [sc.robot.proximity_range_m; 8], "the failed robot");
+}
+
+#[test]
+fn a_crowd_within_sensing_reach_is_seen_as_a_brute_force_ray_cast_sees_it() {
+    // Sensors reaching 1 m, 100 robots in 2 x 2 m: most robots have more than 64 others within
+    // reach, the case where the world stops keeping a short list and asks the grid again.
+    let text = "[framework]\nseed = 5\n[arena]\nwidth_m = 2.0\nheight_m = 2.0\n[robot]\nproximity_range_m = 1.0\n[workers]\ncount = 100\n";
+    let sc = Arc::new(Scenario::from_toml(text, "crowd.toml").expect("valid"));
+    let w = World::new(sc.clone(), Method::STATIC);
+    let mut w = w;
+    let (r, range) = (sc.robot.radius_m, sc.robot.proximity_range_m);
+    let bodies = w.bodies().to_vec();
+    let crowded = bodies
+        .iter()
+        .filter(|b| bodies.iter().filter(|o| (o.pos - b.pos).norm() < 2.0 * r + range).count() > 65)
+        .count();
+    assert!(crowded > 10, "{crowded} robots with more than 64 others near");
+    let mut s = Vec::new();
+    w.sense_all(&mut s);
+    for (i, b) in bodies.iter().enumerate() {
+        for (k, a) in PROXIMITY_ANGLES_RAD.iter().enumerate() {
+            let dir = Vec2::new((b.heading + a).cos(), (b.heading + a).sin());
+            let origin = b.pos + dir * r;
+            let mut d = ray_exit(&sc.arena, origin, dir);
+            for (j, o) in bodies.iter().enumerate() {
+                if j != i
+                    && let Some(t) = ray_circle(origin, dir, o.pos, r)
+                {
+                    d = d.min(t);
+                }
+            }
+            let expected = d.min(range);
+            assert!(
+                (s[i].proximity_m[k] - expected).abs() < 1e-9,
+                "robot {i} ps{k}: {} vs {expected}",
+                s[i].proximity_m[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn invalid_payloads_are_counted_as_they_are_reported() {
+    let mut w = World::new(scenario(""), Method::STATIC);
+    w.count_invalid(2);
+    w.count_invalid(3);
+    assert_eq!(w.radio_counters().dropped_invalid, 5);
 }
 
 #[test]
