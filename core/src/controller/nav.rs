@@ -530,12 +530,30 @@ count = {n}
         assert!(matches!(nav.nav, Some(Nav::Follow { .. })), "{:?}", nav.nav);
         // On the line and nearer, but by less than PROGRESS_M: stays.
         let mut nav = follow(0.01);
-        nav.step(&sensed(1, [1.0 + 0.5 * PROGRESS_M, 1.01], 0.0, right), goal, &drive);
+        nav.step(&sensed(1, [1.0 + 0.5 * PROGRESS_M, 1.01], -0.1, right), goal, &drive);
         assert!(matches!(nav.nav, Some(Nav::Follow { .. })), "{:?}", nav.nav);
         // On the line and nearer: leaves.
         let mut nav = follow(0.01);
         nav.step(&sensed(1, [1.5, 1.01], -0.1, right), goal, &drive);
         assert!(matches!(nav.nav, Some(Nav::Seek { .. })), "{:?}", nav.nav);
+    }
+
+    #[test]
+    fn seeking_meets_a_boundary_where_a_front_ray_reads_less_than_blocked() {
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        for (k, reading, follows) in [
+            (0, 0.5 * BLOCKED_M, true),
+            (1, 0.5 * BLOCKED_M, true),
+            (6, 0.9 * BLOCKED_M, true),
+            (7, 1.5 * BLOCKED_M, false),
+        ] {
+            let mut p = [drive.sensor_range_m; 8];
+            p[k] = reading;
+            let mut nav = Navigator::default();
+            nav.step(&sensed(0, [1.0, 1.0], 0.0, p), [2.0, 1.0], &drive);
+            assert_eq!(matches!(nav.nav, Some(Nav::Follow { .. })), follows, "ps{k} at {reading}: {:?}", nav.nav);
+        }
     }
 
     #[test]

@@ -546,10 +546,13 @@ fn a_trip_to_a_goal_outside_any_spot_is_reached_near_it_and_a_charger_is_the_one
 #[test]
 fn each_proximity_sensor_looks_along_its_own_angle() {
     // Turned so that sensor k faces the wall x = 0 square on, 3 cm from it: sensor k reads
-    // 3 cm, whatever k.
+    // 3 cm, whatever k. The angles are the e-puck's, written out here (not the constant under
+    // test): ps0 front right ... ps7 front left.
     let sc = scenario("");
     let r = sc.robot.radius_m;
-    for (k, a) in PROXIMITY_ANGLES_RAD.iter().enumerate() {
+    let e_puck = [-0.30, -0.80, -1.57, -2.64, 2.64, 1.57, 0.80, 0.30];
+    assert_eq!(PROXIMITY_ANGLES_RAD, e_puck);
+    for (k, a) in e_puck.iter().enumerate() {
         let mut w = World::new(sc.clone(), Method::STATIC);
         place(&mut w, 0, r + 0.03, 1.5, std::f64::consts::PI - a);
         let mut s = Vec::new();
