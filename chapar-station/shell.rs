@@ -61,11 +61,7 @@ pub fn agent_main(
                 });
             }
         };
-    let version = match behaviour {
-        Behaviour::HelloVersion(v) => v,
-        _ => chapar_bus::frame::PROTOCOL_VERSION,
-    };
-    match chapar_bus::link::serve_agent_as(env, me, index, agents.len(), version, step) {
+    match chapar_bus::link::serve_agent_as(env, me, index, agents.len(), behaviour.speaking(), step) {
         Ok(AgentEnd::Over | AgentEnd::Failed) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{me}: error: {e}");

@@ -5,7 +5,11 @@
 //! - `floor`: the same processes, frames and lockstep barrier, but no physics and no controller,
 //!   so `multi-process / floor` is the overhead of our own code over the IPC it stands on;
 //! - `record`: multi-process with `--record` (an MCAP file in a temporary directory), so
-//!   `record / multi-process` is what a recording costs the lockstep loop.
+//!   `record / multi-process` is what a recording costs the lockstep loop;
+//! - `barrier`: the physical limit: as many bare processes as the run has agents, woken each
+//!   tick through one futex word and counting their answers into another, nothing else
+//!   (`barrier.rs`), so `multi-process / barrier` is the whole tick as a multiple of what
+//!   waking N processes costs on this machine.
 //!
 //! The arena and the spots scale with the number of workers (constant density): for N workers
 //! the arena is 3·√(N/10) m square with 6·N/10 spots (the paper's 3 x 3 m and 6 spots at N = 10),
@@ -36,8 +40,10 @@ pub struct BenchArgs {
     pub ticks: u64,
     #[arg(long, default_value = "decentralized", value_parser = |s: &str| s.parse::<Method>(), long_help = crate::run::method_help())]
     pub method: Method,
-    /// Modes to measure, comma-separated (also: `record`, multi-process writing an MCAP file).
-    #[arg(long, value_delimiter = ',', default_value = "multi-process,in-process,floor")]
+    /// Modes to measure, comma-separated: multi-process, in-process, floor (the same processes
+    /// and lockstep, nothing computed), barrier (the bare wake-up of as many processes), record
+    /// (multi-process writing an MCAP file).
+    #[arg(long, value_delimiter = ',', default_value = "multi-process,in-process,floor,barrier")]
     pub modes: Vec<String>,
     /// One JSON object per row instead of a table.
     #[arg(long)]
@@ -121,12 +127,31 @@ fn row(workers: u32, r: &RunResult, agents: usize, mode: &str) -> Row {
     }
 }
 
+const MODES: [&str; 5] = ["multi-process", "in-process", "floor", "barrier", "record"];
+
+fn barrier_row(workers: u32, agents: usize, method: Method, ticks: u64) -> Result<Row, Failure> {
+    let m = crate::barrier::measure(agents, ticks).map_err(Failure::Runtime)?;
+    Ok(Row {
+        workers,
+        agents,
+        method,
+        mode: "barrier".into(),
+        ticks,
+        ticks_per_s: m.perf.ticks_per_s,
+        tick_p50_us: m.perf.tick_p50_us,
+        tick_p99_us: m.perf.tick_p99_us,
+        startup_s: m.startup_s,
+        agent_rss_mb: 0.0,
+        agent_pss_mb: 0.0,
+        world_cpu_pct: 0.0,
+        failures: 0,
+    })
+}
+
 pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     for m in &args.modes {
-        if !["multi-process", "in-process", "floor", "record"].contains(&m.as_str()) {
-            return Err(Failure::Input(anyhow!(
-                "--modes: unknown mode `{m}` (multi-process, in-process, floor, record)"
-            )));
+        if !MODES.contains(&m.as_str()) {
+            return Err(Failure::Input(anyhow!("--modes: unknown mode `{m}` ({})", MODES.join(", "))));
         }
     }
     let dir = std::env::temp_dir().join(format!("chapar-bench-{}", std::process::id()));
@@ -145,6 +170,12 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         let agents = sc.agent_list(args.method).len();
         let recording = dir.join(format!("bench-{n}.mcap"));
         for mode in &args.modes {
+            if mode == "barrier" {
+                let r = barrier_row(n, agents, args.method, args.ticks)?;
+                print_row(&r, args.json)?;
+                rows.push(r);
+                continue;
+            }
             let result = match mode.as_str() {
                 "in-process" => crate::run::run_in_process(Arc::new(sc.clone()), args.method, None)?,
                 m => run_multi(&Launch {
@@ -163,23 +194,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
                 })?,
             };
             let r = row(n, &result, agents, mode);
-            if args.json {
-                println!("{}", serde_json::to_string(&r).map_err(|e| Failure::Runtime(e.into()))?);
-            } else {
-                println!(
-                    "| {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.2} | {:.1} | {:.1} | {:.0} |",
-                    r.workers,
-                    r.agents,
-                    r.mode,
-                    r.ticks_per_s,
-                    r.tick_p50_us,
-                    r.tick_p99_us,
-                    r.startup_s,
-                    r.agent_rss_mb,
-                    r.agent_pss_mb,
-                    r.world_cpu_pct
-                );
-            }
+            print_row(&r, args.json)?;
             rows.push(r);
         }
     }
@@ -190,7 +205,35 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
             if let (Some(mp), Some(fl)) = (get("multi-process"), get("floor")) {
                 println!("\n{n} workers: multi-process tick / floor tick (p50) = {:.2}", mp / fl.max(1e-9));
             }
+            if let Some(b) = get("barrier") {
+                for m in ["multi-process", "floor"] {
+                    if let Some(t) = get(m) {
+                        println!("{n} workers: {m} tick / barrier tick (p50) = {:.2}", t / b.max(1e-9));
+                    }
+                }
+            }
         }
+    }
+    Ok(())
+}
+
+fn print_row(r: &Row, json: bool) -> Result<(), Failure> {
+    if json {
+        println!("{}", serde_json::to_string(r).map_err(|e| Failure::Runtime(e.into()))?);
+    } else {
+        println!(
+            "| {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.2} | {:.1} | {:.1} | {:.0} |",
+            r.workers,
+            r.agents,
+            r.mode,
+            r.ticks_per_s,
+            r.tick_p50_us,
+            r.tick_p99_us,
+            r.startup_s,
+            r.agent_rss_mb,
+            r.agent_pss_mb,
+            r.world_cpu_pct
+        );
     }
     Ok(())
 }

@@ -5,6 +5,7 @@
 //! with their chain, never as a panic.
 
 mod args;
+mod barrier;
 mod bench;
 mod claims;
 mod experiment;
@@ -53,6 +54,9 @@ enum Command {
     Render(render::RenderArgs),
     /// Replay a recording in the web viewer (127.0.0.1).
     View(viewer::ViewArgs),
+    /// One process of `chapar bench`'s bare barrier (started by the bench itself).
+    #[command(hide = true)]
+    BarrierMember { page: PathBuf },
 }
 
 /// Why the launcher failed, which decides the exit code.
@@ -84,6 +88,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench::run(&args),
         Command::Render(args) => render::run(&args),
         Command::View(args) => viewer::view(&args),
+        Command::BarrierMember { page } => barrier::member(&page),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

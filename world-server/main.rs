@@ -419,7 +419,9 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
     let cpu_start = cpu_seconds();
     let mut result = if opts.floor {
         floor_loop(&mut link, n, ticks, &mut hooks)?;
+        let quiet_waits = link.quiet_waits();
         let mut r = Runner::with_agents(world, Remote(link)).result();
+        r.perf.quiet_waits = quiet_waits;
         r.ticks = ticks;
         r.mode = "floor".into();
         r
@@ -434,6 +436,7 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
         }
         runner.run_until(ticks, &mut hooks)?;
         let mut r = runner.finish()?;
+        r.perf.quiet_waits = runner.agent_set().0.quiet_waits();
         r.mode = if opts.realtime { "multi-process-realtime" } else { "multi-process" }.into();
         r
     };
@@ -445,6 +448,7 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
         agent_pss_mb: hooks.memory.1,
         world_cpu_pct: 100.0 * cpu_s / wall_s.max(1e-9),
         detections: std::mem::take(&mut result.perf.detections),
+        quiet_waits: result.perf.quiet_waits,
         ..Perf::from_ticks(wall_s, ticks, &mut hooks.tick_us)
     };
     if let Some(tap) = hooks.tap {

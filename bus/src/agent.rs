@@ -18,7 +18,7 @@ use std::process::ExitCode;
 use chapar_core::scenario::{AgentRef, Color};
 use chapar_core::world::{Action, Inbox, Sensors};
 
-use crate::link::{AgentEnd, RunEnv, serve_agent_as};
+use crate::link::{AgentEnd, RunEnv, Speaking, serve_agent_as};
 
 /// Who this agent is in its run, as the launcher says in the environment.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -103,8 +103,7 @@ pub fn run_as<F: FnMut(&Sensors, Inbox<'_>) -> Action>(make: impl FnOnce(&Me) ->
         }
     };
     let mut step = make(&me);
-    let version = crate::frame::PROTOCOL_VERSION;
-    match serve_agent_as(env, me.agent, me.index, me.agents, version, |s, inbox, a| *a = step(s, inbox)) {
+    match serve_agent_as(env, me.agent, me.index, me.agents, Speaking::OURS, |s, inbox, a| *a = step(s, inbox)) {
         Ok(AgentEnd::Over | AgentEnd::Failed) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{}: error: {e}", me.agent);

@@ -4,6 +4,8 @@
 use std::fmt;
 use std::str::FromStr;
 
+use crate::link::{Speaking, WakeBy};
+
 /// An agent process's behaviour (the hidden `--behaviour` flag of the agent binaries).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Behaviour {
@@ -21,6 +23,20 @@ pub enum Behaviour {
     StopAt(u64),
     /// Say hello as an agent of another protocol version (the world must refuse it).
     HelloVersion(u16),
+    /// Be woken, and answer, by the iceoryx2 events alone, as an external controller that
+    /// knows nothing of the wake page (the world must serve it beside the others).
+    EventsOnly,
+}
+
+impl Behaviour {
+    /// How the agent introduces itself to the world.
+    pub fn speaking(self) -> Speaking {
+        match self {
+            Behaviour::HelloVersion(version) => Speaking { version, ..Speaking::OURS },
+            Behaviour::EventsOnly => Speaking { by: WakeBy::Events, ..Speaking::OURS },
+            _ => Speaking::OURS,
+        }
+    }
 }
 
 impl FromStr for Behaviour {
@@ -31,12 +47,13 @@ impl FromStr for Behaviour {
             "floor" => Behaviour::Floor,
             "hostile" => Behaviour::Hostile,
             "exit-before-joining" => Behaviour::ExitBeforeJoining,
+            "events-only" => Behaviour::EventsOnly,
             _ => match (s.strip_prefix("stop-at="), s.strip_prefix("hello-version=")) {
                 (Some(t), _) => Behaviour::StopAt(t.parse().map_err(|_| format!("`{t}` is not a tick"))?),
                 (_, Some(v)) => Behaviour::HelloVersion(v.parse().map_err(|_| format!("`{v}` is not a version"))?),
                 _ => {
                     return Err(format!(
-                        "unknown behaviour `{s}` (controller, floor, hostile, exit-before-joining, stop-at=TICK, hello-version=N)"
+                        "unknown behaviour `{s}` (controller, floor, hostile, exit-before-joining, events-only, stop-at=TICK, hello-version=N)"
                     ));
                 }
             },
@@ -53,6 +70,7 @@ impl fmt::Display for Behaviour {
             Behaviour::ExitBeforeJoining => f.write_str("exit-before-joining"),
             Behaviour::StopAt(t) => write!(f, "stop-at={t}"),
             Behaviour::HelloVersion(v) => write!(f, "hello-version={v}"),
+            Behaviour::EventsOnly => f.write_str("events-only"),
         }
     }
 }
@@ -70,9 +88,13 @@ mod tests {
             Behaviour::ExitBeforeJoining,
             Behaviour::StopAt(50),
             Behaviour::HelloVersion(1),
+            Behaviour::EventsOnly,
         ] {
             assert_eq!(b.to_string().parse::<Behaviour>(), Ok(b));
         }
+        assert_eq!(Behaviour::Controller.speaking(), Speaking::OURS);
+        assert_eq!(Behaviour::HelloVersion(1).speaking(), Speaking { version: 1, by: WakeBy::Page });
+        assert_eq!(Behaviour::EventsOnly.speaking(), Speaking { version: Speaking::OURS.version, by: WakeBy::Events });
         assert!("stop-at=x".parse::<Behaviour>().is_err());
         assert!("sleepy".parse::<Behaviour>().err().is_some_and(|e| e.contains("stop-at=TICK")));
     }

@@ -317,23 +317,37 @@ impl InboxSource for FrameInbox<'_> {
     }
 }
 
-/// Write a hello of protocol `version` (ours: [`PROTOCOL_VERSION`]; `buf` is [`HELLO_LEN`] bytes).
-pub fn write_hello(buf: &mut [u8], version: u16) {
+/// A hello's flag: the agent waits on the run's wake page and counts its answers there
+/// ([`crate::wake`]; `docs/protocol.md`, "Waking"). Without it (every hello of before the page,
+/// and any agent that only uses the iceoryx2 events) the world wakes it and hears it by events.
+pub const HELLO_WAKE_PAGE: u16 = 1;
+
+/// What a hello says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Hello {
+    pub version: u16,
+    pub flags: u16,
+}
+
+/// Write a hello of protocol `version` with `flags` (ours: [`PROTOCOL_VERSION`],
+/// [`HELLO_WAKE_PAGE`]; `buf` is [`HELLO_LEN`] bytes).
+pub fn write_hello(buf: &mut [u8], version: u16, flags: u16) {
     put_u64(buf, 0, HELLO_TICK);
     put_u32(buf, 8, HELLO_MAGIC);
     put_u16(buf, 12, version);
-    put_u16(buf, 14, 0);
+    put_u16(buf, 14, flags);
 }
 
 /// What an agent's first sample says: `None` when it is not a hello (an action), else the
-/// protocol version it speaks, or an error when it starts as a hello but is not one.
-pub fn read_hello(buf: &[u8]) -> Option<Result<u16, WireError>> {
+/// protocol version it speaks and its flags, or an error when it starts as a hello but is not
+/// one.
+pub fn read_hello(buf: &[u8]) -> Option<Result<Hello, WireError>> {
     if get_u64(buf, 0).ok()? != HELLO_TICK {
         return None;
     }
-    Some(match (get_u32(buf, 8), get_u16(buf, 12)) {
-        (Ok(HELLO_MAGIC), Ok(v)) => Ok(v),
-        (Ok(_), Ok(_)) => Err(WireError::Magic),
+    Some(match (get_u32(buf, 8), get_u16(buf, 12), get_u16(buf, 14)) {
+        (Ok(HELLO_MAGIC), Ok(version), Ok(flags)) => Ok(Hello { version, flags }),
+        (Ok(_), Ok(_), Ok(_)) => Err(WireError::Magic),
         _ => Err(WireError::Short(buf.len())),
     })
 }
@@ -512,10 +526,22 @@ mod tests {
     #[test]
     fn a_hello_says_its_version_and_is_told_from_an_action() {
         let mut buf = [0u8; HELLO_LEN];
-        write_hello(&mut buf, PROTOCOL_VERSION);
-        assert_eq!(read_hello(&buf), Some(Ok(PROTOCOL_VERSION)));
+        write_hello(&mut buf, PROTOCOL_VERSION, HELLO_WAKE_PAGE);
+        assert_eq!(read_hello(&buf), Some(Ok(Hello { version: PROTOCOL_VERSION, flags: HELLO_WAKE_PAGE })));
+        assert_eq!(&buf[12..], &[2, 0, 1, 0], "version, then flags, little-endian");
         put_u16(&mut buf, 12, 7);
-        assert_eq!(read_hello(&buf), Some(Ok(7)), "another version is read, not refused here");
+        assert_eq!(
+            read_hello(&buf),
+            Some(Ok(Hello { version: 7, flags: 1 })),
+            "another version is read, not refused here"
+        );
+        write_hello(&mut buf, PROTOCOL_VERSION, 0);
+        assert_eq!(
+            read_hello(&buf),
+            Some(Ok(Hello { version: PROTOCOL_VERSION, flags: 0 })),
+            "a hello of before the page"
+        );
+        assert_eq!(read_hello(&buf[..15]), Some(Err(WireError::Short(15))), "the flags cut off");
         put_u32(&mut buf, 8, 0x1234);
         assert_eq!(read_hello(&buf), Some(Err(WireError::Magic)));
         assert_eq!(read_hello(&buf[..10]), Some(Err(WireError::Short(10))));

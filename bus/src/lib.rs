@@ -8,6 +8,8 @@
 //! - [`frame`]: byte layouts of frames and actions, read in place, checked, never panicking.
 //! - [`link`]: the run's services ([`RunEnv`]), the world's end ([`WorldLink`]) and an agent's
 //!   end ([`AgentLink`]): handshake, lockstep, blocking waits, dead-node detection and cleanup.
+//! - [`wake`]: the lockstep wake-up, one futex word the world bumps and one the agents count
+//!   their answers into.
 //! - [`process`]: dying with the launcher.
 //! - [`agent`]: the public API of a controller written outside chapar (`agent::run`).
 //! - [`behaviour`]: what an agent process does with its frames (its controller, or a test hook).
@@ -17,6 +19,7 @@ pub mod behaviour;
 pub mod frame;
 pub mod link;
 pub mod process;
+pub mod wake;
 
 pub use behaviour::Behaviour;
 pub use link::{AgentEnd, AgentLink, BusError, Collected, Frame, FrameObserver, RunEnv, WorldLink, serve_agent};

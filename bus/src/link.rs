@@ -11,6 +11,11 @@
 //!   world subscribes. The service an action arrives on is the sender's identity.
 //! - `ack`: event, agents notify the world after publishing their action.
 //!
+//! Our own agents are woken, and wake the world, through the run's wake page instead of the
+//! two events ([`crate::wake`]: one futex word the world bumps, one the agents count their
+//! answers into). An agent whose hello does not say so (an external controller that only
+//! knows the events) is served by the events; then every agent notifies `ack` too.
+//!
 //! Delivery is lossless in lockstep: `enable_safe_overflow(false)`, and a frame is only
 //! published once every live agent has answered the last one, so no live agent's buffer is
 //! ever full. The publishers use `BackpressureStrategy::DiscardData` so that a dead or stuck
@@ -38,7 +43,8 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use chapar_core::scenario::AgentRef;
 use chapar_core::world::Action;
 
-use crate::frame::{self, BYE_TICK, FrameLayout, FrameParts, FrameView};
+use crate::frame::{self, BYE_TICK, FrameLayout, FrameParts, FrameView, HELLO_WAKE_PAGE, Hello};
+use crate::wake::{Wake, WakeError};
 
 type Svc = ipc::Service;
 
@@ -67,6 +73,8 @@ pub enum BusError {
     Frame(#[from] frame::WireError),
     #[error("{agent} speaks chapar protocol {got}; this world speaks {want} (docs/protocol.md)")]
     Protocol { agent: String, got: String, want: u16 },
+    #[error("wake page: {0}")]
+    Wake(#[from] WakeError),
 }
 
 fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> BusError {
@@ -115,6 +123,11 @@ impl RunEnv {
         // On tmpfs: iceoryx2 keeps a file per node and port here, and creating hundreds of
         // them on a disk file system was a large part of a 500-agent start-up.
         PathBuf::from(format!("/dev/shm/chapar-{run_id}"))
+    }
+
+    /// The run's wake page ([`crate::wake`]), in its root (removed with it).
+    pub fn wake_path(&self) -> PathBuf {
+        Self::root_of(&self.run_id).join("wake")
     }
 
     /// The prefix of every shared-memory file of the run in `/dev/shm`.
@@ -290,6 +303,9 @@ pub struct WorldLink {
     frame_pub: Publisher<Svc, [u8], ()>,
     tick: Notifier<Svc>,
     ack: Listener<Svc>,
+    wake: Wake,
+    /// Some agent waits on the events, not the wake page: notify `tick`, wait on `ack`.
+    events: bool,
     actions: Vec<Subscriber<Svc, [u8], ()>>,
     _services: Services,
     pids: Vec<Option<i32>>,
@@ -299,6 +315,8 @@ pub struct WorldLink {
     spares: Vec<Vec<u8>>,
     /// How long an alive but silent agent may take to answer a tick before it is failed.
     reply_deadline: Duration,
+    /// Waits for answers that ended with nothing arriving for all of LIVENESS_CHECK.
+    quiet_waits: u64,
 }
 
 impl std::fmt::Debug for WorldLink {
@@ -322,6 +340,7 @@ impl WorldLink {
             .map_err(ipc("frame publisher"))?;
         let tick = services.tick.notifier_builder().create().map_err(ipc("tick notifier"))?;
         let ack = services.ack.listener_builder().create().map_err(ipc("ack listener"))?;
+        let wake = Wake::create(&env.wake_path())?;
         let mut actions = Vec::with_capacity(agents.len());
         for &a in agents {
             let svc = action_service(&env, &node, a)?;
@@ -334,12 +353,15 @@ impl WorldLink {
             frame_pub,
             tick,
             ack,
+            wake,
+            events: true,
             actions,
             _services: services,
             pids: vec![None; agents.len()],
             pending: Vec::with_capacity(agents.len()),
             spares: vec![Vec::new(); agents.len()],
             reply_deadline: REPLY_DEADLINE,
+            quiet_waits: 0,
         })
     }
 
@@ -367,15 +389,19 @@ impl WorldLink {
         let start = Instant::now();
         let mut ready = vec![false; self.agents.len()];
         let mut dead = vec![false; self.agents.len()];
+        let mut paged = vec![false; self.agents.len()];
         let mut last_check = Instant::now();
         loop {
             for (i, sub) in self.actions.iter().enumerate() {
                 while let Some(sample) = sub.receive().map_err(ipc("receive hello"))? {
                     match frame::read_hello(sample.payload()) {
-                        Some(Ok(frame::PROTOCOL_VERSION)) => ready[i] = true,
+                        Some(Ok(Hello { version: frame::PROTOCOL_VERSION, flags })) => {
+                            ready[i] = true;
+                            paged[i] = flags & HELLO_WAKE_PAGE != 0;
+                        }
                         Some(other) => {
                             let got = match other {
-                                Ok(v) => v.to_string(),
+                                Ok(h) => h.version.to_string(),
                                 Err(e) => format!("no known version (its hello: {e})"),
                             };
                             let want = frame::PROTOCOL_VERSION;
@@ -404,6 +430,9 @@ impl WorldLink {
             }
             if ready.iter().zip(&dead).all(|(&r, &d)| r || d) {
                 self.frame_pub.update_connections().map_err(ipc("connect frame publisher"))?;
+                // Events only if some agent that joined needs them.
+                self.events = ready.iter().zip(&paged).any(|(&r, &p)| r && !p);
+                self.wake.set_events(self.events);
                 return Ok((0..self.agents.len()).filter(|&i| dead[i] && !ready[i]).collect());
             }
             if start.elapsed() >= timeout {
@@ -420,8 +449,14 @@ impl WorldLink {
         let len = parts.len();
         let mut sample = self.frame_pub.loan_slice(len).map_err(ipc("loan frame"))?;
         parts.write(sample.payload_mut());
+        // The live agents of the frame answer it (a dead one's flag is off, and it leaves).
+        let live = parts.alive.iter().filter(|&&a| a).count();
+        self.wake.begin_frame(u32::try_from(live).unwrap_or(u32::MAX));
         sample.send().map_err(ipc("send frame"))?;
-        self.tick.notify().map_err(ipc("notify tick"))?;
+        self.wake.frame_published();
+        if self.events {
+            self.tick.notify().map_err(ipc("notify tick"))?;
+        }
         Ok(())
     }
 
@@ -458,6 +493,8 @@ impl WorldLink {
         let start = Instant::now();
         let mut last_news = start;
         loop {
+            // Read before looking, so that an answer counted after the look ends the wait below.
+            let seen = self.wake.answers();
             let before = pending.len();
             let (actions, spares) = (&self.actions, &mut self.spares);
             pending.retain(|&i| {
@@ -524,8 +561,22 @@ impl WorldLink {
             if let Some(u) = until {
                 wait = wait.min(u.saturating_duration_since(Instant::now()).max(Duration::from_micros(50)));
             }
-            let _ = self.ack.timed_wait(|_| {}, wait).map_err(ipc("wait for actions"))?;
+            let woke = if self.events {
+                self.ack.timed_wait(|_| {}, wait).map_err(ipc("wait for actions"))? > 0
+            } else {
+                self.wake.wait_answers(seen, wait)
+            };
+            if !woke && wait >= LIVENESS_CHECK {
+                self.quiet_waits += 1;
+            }
         }
+    }
+
+    /// How many waits for answers ended with nothing arriving for all of [`LIVENESS_CHECK`]
+    /// (real-time mode's shorter waits aside). With every agent alive, each is an answer the
+    /// wake-up did not bring in time.
+    pub fn quiet_waits(&self) -> u64 {
+        self.quiet_waits
     }
 
     /// How long an alive but silent agent may take to answer before it is failed (default
@@ -593,7 +644,9 @@ pub struct AgentLink {
     env: RunEnv,
     _node: Node<Svc>,
     frame_sub: Subscriber<Svc, [u8], ()>,
-    tick: Listener<Svc>,
+    /// How this agent is woken: the run's wake page, or (events-only, like an external
+    /// controller that knows only iceoryx2) the `tick` listener.
+    wait: AgentWait,
     action_pub: Publisher<Svc, [u8], ()>,
     ack: Notifier<Svc>,
     services: Services,
@@ -609,26 +662,80 @@ impl std::fmt::Debug for AgentLink {
     }
 }
 
+/// How an agent waits for frames.
+enum AgentWait {
+    Page(Wake),
+    Events(Box<Listener<Svc>>),
+}
+
+impl AgentWait {
+    /// A token to wait on: read before looking for a frame.
+    fn seen(&self) -> u32 {
+        match self {
+            AgentWait::Page(w) => w.frame_seq(),
+            AgentWait::Events(_) => 0,
+        }
+    }
+
+    /// Wait for news after `seen`, at most `timeout`; whether there was any.
+    fn wait(&self, seen: u32, timeout: Duration) -> Result<bool, BusError> {
+        match self {
+            AgentWait::Page(w) => {
+                w.wait_frame(seen, timeout);
+                Ok(w.frame_seq() != seen)
+            }
+            AgentWait::Events(l) => Ok(l.timed_wait(|_| {}, timeout).map_err(ipc("wait for frame"))? > 0),
+        }
+    }
+}
+
+/// How an agent process is to be woken (tests: an agent served by the events, as an external
+/// controller that knows only iceoryx2 is).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WakeBy {
+    /// The run's wake page (ours).
+    Page,
+    /// The `tick` and `ack` events.
+    Events,
+}
+
+/// How an agent introduces itself: the protocol version its hello says and how it is woken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Speaking {
+    pub version: u16,
+    pub by: WakeBy,
+}
+
+impl Speaking {
+    /// Our agents: this protocol, the wake page.
+    pub const OURS: Speaking = Speaking { version: frame::PROTOCOL_VERSION, by: WakeBy::Page };
+}
+
 impl AgentLink {
     /// Open the agent's ports and say hello until the world's first frame arrives.
     pub fn connect(env: RunEnv, me: AgentRef, agents: usize, timeout: Duration) -> Result<Self, BusError> {
-        Self::connect_speaking(env, me, agents, timeout, frame::PROTOCOL_VERSION)
+        Self::connect_speaking(env, me, agents, timeout, Speaking::OURS)
     }
 
-    /// [`Self::connect`], saying hello as an agent of protocol `version` (tests of the world's
-    /// refusal of another version).
+    /// [`Self::connect`], saying hello as `speaking` says (tests: the world's refusal of
+    /// another version, an agent served by the events).
     pub fn connect_speaking(
         env: RunEnv,
         me: AgentRef,
         agents: usize,
         timeout: Duration,
-        version: u16,
+        speaking: Speaking,
     ) -> Result<Self, BusError> {
         let node = env.node(&node_name(me))?;
         let services = services(&env, &node, agents)?;
         let frame_sub =
             services.frame.subscriber_builder().buffer_size(BUFFER).create().map_err(ipc("frame subscriber"))?;
-        let tick = services.tick.listener_builder().create().map_err(ipc("tick listener"))?;
+        let wait = match speaking.by {
+            WakeBy::Page => AgentWait::Page(Wake::open(&env.wake_path())?),
+            WakeBy::Events => {
+                AgentWait::Events(Box::new(services.tick.listener_builder().create().map_err(ipc("tick listener"))?))
+            }
+        };
         let ack = services.ack.notifier_builder().create().map_err(ipc("ack notifier"))?;
         let action_pub = action_service(&env, &node, me)?
             .publisher_builder()
@@ -641,13 +748,13 @@ impl AgentLink {
             env,
             _node: node,
             frame_sub,
-            tick,
+            wait,
             action_pub,
             ack,
             services,
             stash: None,
             expected: 0,
-            version,
+            version: speaking.version,
         };
         let start = Instant::now();
         let mut last_hello = None;
@@ -664,11 +771,12 @@ impl AgentLink {
                     gap = (gap * 2).min(Duration::from_millis(320));
                 }
             }
-            let _ = link.tick.timed_wait(|_| {}, Duration::from_millis(20)).map_err(ipc("wait for frame 0"))?;
+            let seen = link.wait.seen();
             if let Some(sample) = link.frame_sub.receive().map_err(ipc("receive frame"))? {
                 link.stash = Some(Frame { sample });
                 return Ok(link);
             }
+            link.wait.wait(seen, Duration::from_millis(20))?;
             if start.elapsed() >= timeout {
                 return Err(BusError::Startup { timeout, missing: "the world's first frame".into() });
             }
@@ -680,6 +788,7 @@ impl AgentLink {
     pub fn next_frame(&mut self) -> Result<Option<Frame>, BusError> {
         let mut quiet_since = Instant::now();
         loop {
+            let seen = self.wait.seen();
             let candidate = match self.stash.take() {
                 Some(f) => Some(f),
                 None => self.frame_sub.receive().map_err(ipc("receive frame"))?.map(|sample| Frame { sample }),
@@ -695,8 +804,7 @@ impl AgentLink {
                 }
                 continue; // an old frame
             }
-            let n = self.tick.timed_wait(|_| {}, WORLD_CHECK).map_err(ipc("wait for frame"))?;
-            if n > 0 {
+            if self.wait.wait(seen, WORLD_CHECK)? {
                 quiet_since = Instant::now();
             } else if quiet_since.elapsed() >= WORLD_CHECK {
                 let gone = match crate::process::world_pid() {
@@ -718,7 +826,8 @@ impl AgentLink {
     /// Say hello with this protocol's version.
     fn hello(&mut self) -> Result<(), BusError> {
         let mut sample = self.action_pub.loan_slice(frame::HELLO_LEN).map_err(ipc("loan hello"))?;
-        frame::write_hello(sample.payload_mut(), self.version);
+        let flags = if matches!(self.wait, AgentWait::Page(_)) { HELLO_WAKE_PAGE } else { 0 };
+        frame::write_hello(sample.payload_mut(), self.version, flags);
         sample.send().map_err(ipc("send hello"))?;
         self.ack.notify().map_err(ipc("notify ack"))?;
         Ok(())
@@ -730,7 +839,17 @@ impl AgentLink {
         let mut sample = self.action_pub.loan_slice(len).map_err(ipc("loan action"))?;
         frame::write_action(sample.payload_mut(), tick, action);
         sample.send().map_err(ipc("send action"))?;
-        self.ack.notify().map_err(ipc("notify ack"))?;
+        match &self.wait {
+            AgentWait::Page(w) => {
+                w.answered();
+                if w.events() {
+                    self.ack.notify().map_err(ipc("notify ack"))?;
+                }
+            }
+            AgentWait::Events(_) => {
+                self.ack.notify().map_err(ipc("notify ack"))?;
+            }
+        }
         Ok(())
     }
 }
@@ -792,21 +911,20 @@ pub fn serve_agent(
 ) -> Result<AgentEnd, BusError> {
     let index =
         agents.iter().position(|a| *a == me).ok_or_else(|| BusError::Ipc(format!("{me} is not part of this run")))?;
-    serve_agent_as(env, me, index, agents.len(), frame::PROTOCOL_VERSION, step)
+    serve_agent_as(env, me, index, agents.len(), Speaking::OURS, step)
 }
 
-/// [`serve_agent`] for the agent of record `index` of a run of `agents` agents, saying hello
-/// as an agent of protocol `version` (ours: [`frame::PROTOCOL_VERSION`]; another one only in
-/// the tests of the world's refusal).
+/// [`serve_agent`] for the agent of record `index` of a run of `agents` agents, introducing
+/// itself as `speaking` says (ours: [`Speaking::OURS`]; another one only in tests).
 pub fn serve_agent_as(
     env: RunEnv,
     me: AgentRef,
     index: usize,
     agents: usize,
-    version: u16,
+    speaking: Speaking,
     mut step: impl FnMut(&chapar_core::world::Sensors, chapar_core::world::Inbox<'_>, &mut Action),
 ) -> Result<AgentEnd, BusError> {
-    let mut link = AgentLink::connect_speaking(env, me, agents, STARTUP_TIMEOUT, version)?;
+    let mut link = AgentLink::connect_speaking(env, me, agents, STARTUP_TIMEOUT, speaking)?;
     // One action, refilled every tick: its message buffer goes back to the controller.
     let mut action = Action::default();
     while let Some(frame) = link.next_frame()? {

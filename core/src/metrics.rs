@@ -284,6 +284,10 @@ pub struct Perf {
     pub world_cpu_pct: f64,
     /// Failures the world found (not planned), and when on the wall clock.
     pub detections: Vec<Detection>,
+    /// Multi-process: how many of the world's waits for answers passed all of their 20 ms
+    /// with nothing arriving (`chapar_bus::WorldLink::quiet_waits`). With every agent alive,
+    /// each is an answer the wake-up did not deliver in time.
+    pub quiet_waits: u64,
 }
 
 impl Perf {

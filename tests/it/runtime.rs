@@ -32,7 +32,30 @@ fn multi_process_equals_in_process_for_every_method() {
         let mp_json: Value = serde_json::from_str(stdout(&mp).trim()).expect("json");
         assert_eq!(mp_json["mode"], "multi-process");
         assert_eq!(without_mode_and_perf(&stdout(&mp)), without_mode_and_perf(&stdout(&ip)), "{method}");
+        // The wake page brought the answers: a tick whose answers did not wake the world waits
+        // 20 ms and checks who is alive. A broken wake-up makes that every tick; a loaded
+        // machine may make it a few.
+        let quiet = mp_json["perf"]["quiet_waits"].as_u64().expect("quiet_waits");
+        assert!(quiet < 32, "{method}: {quiet} waits for answers timed out in 321 ticks");
     }
+}
+
+#[test]
+fn agents_woken_by_events_beside_agents_woken_by_the_page_give_the_in_process_result() {
+    // An external controller that knows only the iceoryx2 events (docs/protocol.md, "Waking")
+    // is served beside ours: the world notifies and hears the events too.
+    let _serial = serial();
+    let args = ["--json", "--method", "decentralized", "--ticks", "320", "--seed", "5"];
+    let scenario = repo("scenarios/paper/exp2-3g3b.toml");
+    let hooks = ["worker:1=events-only", "courier:2=events-only", "station:1=events-only"];
+    let mp = output(chapar().arg("run").arg(&scenario).args(args).args(hooks.iter().flat_map(|h| ["--hook", h])));
+    assert!(mp.status.success(), "{}", stderr(&mp));
+    let ip = output(chapar().arg("run").arg(&scenario).args(args).arg("--in-process"));
+    assert!(ip.status.success(), "{}", stderr(&ip));
+    assert_eq!(without_mode_and_perf(&stdout(&mp)), without_mode_and_perf(&stdout(&ip)));
+    let mp_json: Value = serde_json::from_str(stdout(&mp).trim()).expect("json");
+    let quiet = mp_json["perf"]["quiet_waits"].as_u64().expect("quiet_waits");
+    assert!(quiet < 32, "{quiet} waits for answers timed out in 321 ticks");
 }
 
 const RADIO: &str = r#"
