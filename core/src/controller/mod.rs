@@ -40,8 +40,8 @@ pub struct Heard {
     pub from_station: bool,
 }
 
-/// The last table each neighbour sent us, as a digest (its length and a 64-bit FNV-1a hash of
-/// its bytes). Merging a table a second time changes nothing (PAPER M3: its missing rows were
+/// The last table each neighbour sent us, as a digest (its length and a 64-bit hash of its
+/// bytes, [`digest`]). Merging a table a second time changes nothing (PAPER M3: its missing rows were
 /// appended the first time, rows are never removed, and no row of it is newer than ours any
 /// more), so a payload with the same digest from the same sender is skipped without decoding
 /// it. Only payloads that decoded are remembered. (Two different tables from one sender with
@@ -75,9 +75,23 @@ pub struct SpotClaim {
     pub since: u64,
 }
 
-/// FNV-1a over the bytes: cheap, deterministic, good enough to tell tables apart.
+/// A digest of the bytes, eight at a time (the multiply-rotate step of rustc's FxHash, on
+/// little-endian words, the tail padded with zeros): deterministic on every platform, and
+/// each step a bijection of the state for a given word, so two messages of one length that
+/// differ in a single word never collide. Hashing byte by byte (FNV-1a) was most of an
+/// in-process tick at 100 workers: every agent hashes every table it hears.
 fn digest(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+    const K: u64 = 0xf135_7aea_2e62_a9c5;
+    let step = |h: u64, w: u64| (h.rotate_left(26) ^ w).wrapping_mul(K);
+    let mut words = bytes.chunks_exact(8);
+    let mut h = words.by_ref().fold(0x243f_6a88_85a3_08d3, |h, w| step(h, u64::from_le_bytes(w.try_into().unwrap_or([0; 8]))));
+    let tail = words.remainder();
+    if !tail.is_empty() {
+        let mut last = [0u8; 8];
+        last[..tail.len()].copy_from_slice(tail);
+        h = step(h, u64::from_le_bytes(last));
+    }
+    h
 }
 
 impl LastHeard {

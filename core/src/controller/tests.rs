@@ -1035,3 +1035,31 @@ fn m2_a_survey_blocked_ahead_gives_up_at_its_fourth_blocked_tick() {
     }
     assert_eq!(survey.step(&s(3), &drive), super::survey::SurveyStep::Failed);
 }
+
+#[test]
+fn a_digest_is_fixed_by_the_bytes_and_moves_with_any_one_of_them() {
+    use super::digest;
+    // The same on every machine: the value of a fixed input is part of the definition.
+    let bytes: Vec<u8> = (0u8..21).collect();
+    assert_eq!(digest(&bytes), digest(&bytes.clone()));
+    let golden = digest(&bytes);
+    assert_eq!(golden, GOLDEN_DIGEST, "{golden:#018x}");
+    // Any single byte changed, in a whole word or in the tail, changes it; so does a byte
+    // moved from one word to the next.
+    for i in 0..bytes.len() {
+        for flip in [1u8, 0x80, 0xff] {
+            let mut other = bytes.clone();
+            other[i] ^= flip;
+            assert_ne!(digest(&other), golden, "byte {i} ^ {flip:#x}");
+        }
+    }
+    let mut swapped = bytes.clone();
+    swapped.swap(7, 8);
+    assert_ne!(digest(&swapped), golden, "bytes across a word boundary swapped");
+    let mut words_swapped = bytes.clone();
+    words_swapped[..16].rotate_left(8);
+    assert_ne!(digest(&words_swapped), golden, "two words swapped");
+    assert_ne!(digest(&[0; 8]), digest(&[0; 16]), "the number of zero words counts (with the length kept too)");
+}
+
+const GOLDEN_DIGEST: u64 = 0x7384_5285_2af9_507c;
