@@ -84,7 +84,8 @@ fn digest(bytes: &[u8]) -> u64 {
     const K: u64 = 0xf135_7aea_2e62_a9c5;
     let step = |h: u64, w: u64| (h.rotate_left(26) ^ w).wrapping_mul(K);
     let mut words = bytes.chunks_exact(8);
-    let mut h = words.by_ref().fold(0x243f_6a88_85a3_08d3, |h, w| step(h, u64::from_le_bytes(w.try_into().unwrap_or([0; 8]))));
+    let mut h =
+        words.by_ref().fold(0x243f_6a88_85a3_08d3, |h, w| step(h, u64::from_le_bytes(w.try_into().unwrap_or([0; 8]))));
     let tail = words.remainder();
     if !tail.is_empty() {
         let mut last = [0u8; 8];
