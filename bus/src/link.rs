@@ -561,12 +561,15 @@ impl WorldLink {
             if let Some(u) = until {
                 wait = wait.min(u.saturating_duration_since(Instant::now()).max(Duration::from_micros(50)));
             }
-            let woke = if self.events {
-                self.ack.timed_wait(|_| {}, wait).map_err(ipc("wait for actions"))? > 0
+            let asleep = Instant::now();
+            if self.events {
+                let _ = self.ack.timed_wait(|_| {}, wait).map_err(ipc("wait for actions"))?;
             } else {
-                self.wake.wait_answers(seen, wait)
-            };
-            if !woke && wait >= LIVENESS_CHECK {
+                self.wake.wait_answers(seen, wait);
+            }
+            // Slept all of a full wait: nothing woke us (an event listener may also return
+            // early with nothing, so the clock decides, not what the wait returned).
+            if wait >= LIVENESS_CHECK && asleep.elapsed() >= wait {
                 self.quiet_waits += 1;
             }
         }

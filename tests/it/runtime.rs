@@ -175,7 +175,17 @@ fn bench_yields_a_row_per_mode() {
     assert!(o.status.success(), "{}", stderr(&o));
     let rows: Vec<Value> = stdout(&o).lines().map(|l| serde_json::from_str(l).expect("a JSON row")).collect();
     let modes: Vec<&str> = rows.iter().filter_map(|r| r["mode"].as_str()).collect();
-    assert_eq!(modes, vec!["multi-process", "in-process", "floor"]);
+    assert_eq!(modes, vec!["multi-process", "in-process", "floor", "barrier"]);
+    // The barrier has as many processes as the run has agents, and leaves none behind.
+    assert_eq!(rows[3]["agents"], rows[0]["agents"]);
+    assert!(processes_with("barrier-member").is_empty(), "{:?}", processes_with("barrier-member"));
+    let pages: Vec<_> = std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with("chapar-barrier-"))
+        .collect();
+    assert!(pages.is_empty(), "{pages:?}");
     for r in &rows {
         assert_eq!(r["ticks"], 200, "{r}");
         assert_eq!(r["workers"], 4);
@@ -184,7 +194,7 @@ fn bench_yields_a_row_per_mode() {
         }
         assert!(r["tick_p99_us"].as_f64() >= r["tick_p50_us"].as_f64());
     }
-    for r in rows.iter().filter(|r| r["mode"] != "in-process") {
+    for r in rows.iter().filter(|r| r["mode"] != "in-process" && r["mode"] != "barrier") {
         assert!(r["agent_pss_mb"].as_f64().is_some_and(|v| v > 0.0), "memory sampled: {r}");
         assert!(r["startup_s"].as_f64().is_some_and(|v| v > 0.0));
     }
