@@ -725,10 +725,25 @@ fn w7_a_worker_that_joined_after_the_capacity_leaves_ties_broken_by_id() {
     assert_eq!(w.status(), Status::Working, "within the capacity: stays");
     let r = w.table.rows()[0];
     assert_eq!((r.deployed, r.needed), (4, 0), "M2: all four counted");
-    // Claims of another spot, or from a courier, do not count.
+    // Two ahead of it: it stays, and counts three.
     let w = worker_told_by(5, &[(1, 90), (2, 95)]);
     assert_eq!(w.status(), Status::Working);
     assert_eq!(w.table.rows()[0].deployed, 3);
+    // Claims of another spot, or from a courier, do not count, however early.
+    let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 6\nforaging_threshold_ticks = 1000"));
+    let mut w = Worker::new(WorkerParams::new(&sc, Method::STATIC, 5), Color::Green, Rng::stream(1, 2, 3));
+    let spot = table_of(&[green(1.5, 1.5, 0, 0)]);
+    let elsewhere = table_of(&[green(0.5, 0.5, 0, 0)]);
+    w.table = spot.clone();
+    let on_spot = |tick| Sensors { ground: Some(Color::Green), ..sensors(tick, [1.5, 1.5]) };
+    w.step(&on_spot(100), Inbox::EMPTY);
+    let mut courier = claim_from(4, &spot, 0, 10);
+    courier.from.role = Role::Courier;
+    let messages =
+        vec![claim_from(1, &spot, 0, 90), claim_from(2, &spot, 0, 95), claim_from(3, &elsewhere, 0, 20), courier];
+    let d = Delivery { inbox: vec![(0..messages.len() as u32).collect()], messages };
+    w.step(&on_spot(101), d.source(0).inbox());
+    assert_eq!(w.status(), Status::Working, "only workers 1 and 2 are ahead of it in this spot");
 }
 
 #[test]

@@ -454,6 +454,12 @@ fn e7_start_cells_are_the_free_lattice_cells() {
         + "[[obstacles]]\ncenter_m = [0.05, 1.0]\nsize_m = [0.1, 0.9]\n[[obstacles]]\ncenter_m = [2.9, 3.0]\nsize_m = [0.05, 0.05]\n[[chargers]]\ncenter_m = [2.0, 0.4]\nradius_m = 0.13\n";
     let sc = Scenario::from_toml(&text, "t.toml").expect("valid");
     assert_eq!(sc.start_cells(), start_cells_by_brute_force(&sc));
+    // A shape on the bottom wall and another higher up in the same columns: each blocks its
+    // own cells (a cell already blocked is skipped, by its own index).
+    let text = BASE.to_string()
+        + "[[obstacles]]\ncenter_m = [2.0, 0.05]\nsize_m = [0.4, 0.1]\n[[spots]]\ncenter_m = [2.0, 1.2]\nsize_m = 0.3\ncolor = \"green\"\n";
+    let sc = Scenario::from_toml(&text, "t.toml").expect("valid");
+    assert_eq!(sc.start_cells(), start_cells_by_brute_force(&sc));
 }
 
 #[test]
