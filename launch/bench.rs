@@ -48,6 +48,10 @@ pub struct BenchArgs {
     /// One JSON object per row instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Also draw how the cost of a tick grows with the swarm: the tick (p50) per agent against
+    /// the number of agents, a line per mode, into STEM.png and STEM.svg.
+    #[arg(long, value_name = "STEM")]
+    pub figure: Option<std::path::PathBuf>,
 }
 
 /// One row of the benchmark.
@@ -199,6 +203,9 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
+    if let Some(stem) = &args.figure {
+        figure(stem, &rows, &args.modes).map_err(Failure::Runtime)?;
+    }
     if !args.json {
         for &n in &args.robots {
             let get = |m: &str| rows.iter().find(|r| r.workers == n && r.mode == m).map(|r| r.tick_p50_us);
@@ -236,4 +243,39 @@ fn print_row(r: &Row, json: bool) -> Result<(), Failure> {
         );
     }
     Ok(())
+}
+
+/// The tick (p50) per agent against the number of agents, a line per mode.
+fn figure(stem: &std::path::Path, rows: &[Row], modes: &[String]) -> anyhow::Result<()> {
+    let mut agents: Vec<usize> = rows.iter().map(|r| r.agents).collect();
+    agents.sort_unstable();
+    agents.dedup();
+    let x: Vec<String> = agents.iter().map(|a| a.to_string()).collect();
+    let series = modes
+        .iter()
+        .enumerate()
+        .map(|(k, mode)| crate::plots::Series {
+            name: mode.clone(),
+            color: crate::plots::color(k),
+            points: agents
+                .iter()
+                .map(|&a| {
+                    let per_agent: Vec<f64> = rows
+                        .iter()
+                        .filter(|r| r.agents == a && &r.mode == mode)
+                        .map(|r| r.tick_p50_us / a.max(1) as f64)
+                        .collect();
+                    crate::stats::Estimate::of(&per_agent)
+                })
+                .collect(),
+        })
+        .collect::<Vec<_>>();
+    crate::plots::lines(
+        stem,
+        "Cost of a tick per agent (p50 tick / agents)",
+        "µs per agent per tick",
+        &x,
+        &series,
+        crate::plots::YAxis::Free,
+    )
 }

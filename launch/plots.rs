@@ -68,12 +68,15 @@ impl YAxis {
     }
 }
 
-/// Says what the error bars are: "error bars: mean ± 95 % CI over n = 10 seeds".
+/// Says what the error bars are: "error bars: mean ± 95 % CI over n = 10 runs".
 fn bars_note<'a>(estimates: impl Iterator<Item = &'a Estimate>) -> String {
     let ns: Vec<usize> = estimates.map(|e| e.n).filter(|&n| n > 0).collect();
     let (lo, hi) = (ns.iter().min().copied().unwrap_or(0), ns.iter().max().copied().unwrap_or(0));
+    if hi <= 1 {
+        return "one measurement a point, no error bars".into();
+    }
     let n = if lo == hi { format!("{hi}") } else { format!("{lo}-{hi}") };
-    format!("error bars: mean ± 95 % CI over n = {n} seeds")
+    format!("error bars: mean ± 95 % CI over n = {n} runs")
 }
 
 type Chart<'a, DB> =

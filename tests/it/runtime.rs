@@ -171,8 +171,13 @@ fn killing_the_world_server_makes_every_agent_exit() {
 #[test]
 fn bench_yields_a_row_per_mode() {
     let _serial = serial();
-    let o = output(chapar().args(["bench", "--robots", "4", "--ticks", "200", "--json"]));
+    let dir = tempfile::tempdir().expect("tempdir");
+    let stem = dir.path().join("cost");
+    let o = output(chapar().args(["bench", "--robots", "4", "--ticks", "200", "--json", "--figure"]).arg(&stem));
     assert!(o.status.success(), "{}", stderr(&o));
+    let png = image::open(stem.with_extension("png")).expect("the figure is a PNG");
+    assert!(png.width() > 100 && png.height() > 100);
+    assert!(std::fs::metadata(stem.with_extension("svg")).is_ok_and(|m| m.len() > 0));
     let rows: Vec<Value> = stdout(&o).lines().map(|l| serde_json::from_str(l).expect("a JSON row")).collect();
     let modes: Vec<&str> = rows.iter().filter_map(|r| r["mode"].as_str()).collect();
     assert_eq!(modes, vec!["multi-process", "in-process", "floor", "barrier"]);
