@@ -620,6 +620,23 @@ fn a_crowd_within_sensing_reach_is_seen_as_a_brute_force_ray_cast_sees_it() {
 }
 
 #[test]
+fn a_long_sensor_sees_a_robot_at_the_far_end_of_its_reach() {
+    // Sensors reaching 1 m, one other robot 1.05 m away (centre to centre) on ps0's ray: its
+    // near side is within range, so ps0 reads it (the short list of near bodies must reach as
+    // far as the sensors do).
+    let sc = scenario("[robot]\nproximity_range_m = 1.0\n[couriers]\ncount = 1\n");
+    let mut w = World::new(sc.clone(), Method::DECENTRALIZED);
+    let r = sc.robot.radius_m;
+    let a = PROXIMITY_ANGLES_RAD[0];
+    place(&mut w, 0, 0.8, 1.5, 0.0);
+    place(&mut w, 1, 0.8 + 1.05 * a.cos(), 1.5 + 1.05 * a.sin(), 0.0);
+    let mut s = Vec::new();
+    w.sense_all(&mut s);
+    let d = s[0].proximity_m[0];
+    assert!((d - (1.05 - 2.0 * r)).abs() < 1e-9, "ps0: {d}");
+}
+
+#[test]
 fn invalid_payloads_are_counted_as_they_are_reported() {
     let mut w = World::new(scenario(""), Method::STATIC);
     w.count_invalid(2);
