@@ -468,6 +468,8 @@ mod tests {
         let mut long = buf.clone();
         long.push(0);
         assert_eq!(decode_into(&long, &mut rows), Err(WireError::Trailing(1)));
+        long.extend([0, 0]);
+        assert_eq!(decode_into(&long, &mut rows), Err(WireError::Trailing(3)), "counts every byte left over");
     }
 
     #[test]

@@ -403,6 +403,24 @@ count = {n}
         assert_ne!(nav.step(&s(2 + BACK_TICKS), goal, &drive), backing, "then follows the boundary");
     }
 
+    #[test]
+    fn a_robot_stalled_by_something_no_ray_sees_follows_it_on_its_right() {
+        // Nothing seen on either side (every ray at its range): the tie goes to the right
+        // (side -1), so it backs away turning left (turn = +1).
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        let w = 0.5 * drive.cruise_rad_s;
+        let clear = [drive.sensor_range_m; 8];
+        let mut nav = Navigator::default();
+        let goal = [2.0, 1.0];
+        for t in 0..2 {
+            nav.step(&sensed(t, [1.0, 1.0], 0.0, clear), goal, &drive);
+        }
+        let backing = nav.step(&sensed(2, [1.0, 1.0], 0.0, clear), goal, &drive);
+        assert_eq!(backing, [-2.0 * w, 0.0], "backs up turning left");
+        assert!(matches!(nav.nav, Some(Nav::Follow { side, .. }) if side == -1.0), "{:?}", nav.nav);
+    }
+
     fn sensed(tick: u64, pos: [f64; 2], heading: f64, prox: [f64; 8]) -> Sensors {
         Sensors { tick, proximity_m: prox, ground: None, gps_m: pos, compass_rad: heading, energy_ticks: 1e9 }
     }

@@ -940,6 +940,22 @@ fn c2_a_courier_hands_over_only_near_the_station_and_roams_on_once_it_heard_back
 }
 
 #[test]
+fn m4_a_roaming_courier_floods_its_table_only_in_its_flood_ticks() {
+    // Method 2 (no stations): a courier with a table and nothing new to tell floods once a
+    // period, staggered by id as every agent does, and says nothing otherwise.
+    let sc = scenario(&format!("{ONE_SPOT}\n[couriers]\ncount = 1\n"));
+    let mut c = Courier::new(CourierParams::new(&sc, Method::DYNAMIC, 1), Rng::stream(1, 2, 3));
+    let silent = (0..8).filter(|&t| c.step(&sensors(t, [2.5, 2.5]), Inbox::EMPTY).message.is_some()).count();
+    assert_eq!(silent, 0, "nothing to flood with an empty table");
+    c.table = table_of(&[green(1.5, 1.5, 0, 0)]);
+    let period = sc.radio.flood_period_ticks;
+    let sent: Vec<u64> =
+        (8..8 + 4 * period).filter(|&t| c.step(&sensors(t, [2.5, 2.5]), Inbox::EMPTY).message.is_some()).collect();
+    assert_eq!(sent, (8..8 + 4 * period).filter(|&t| super::flood_due(t, 1, period)).collect::<Vec<_>>());
+    assert_eq!(sent.len(), 4, "{sent:?}");
+}
+
+#[test]
 fn c2_a_courier_not_answered_waits_at_the_station_for_its_ticks_then_roams() {
     let (mut c, d) = courier_by_a_station();
     assert_eq!(c.step(&sensors(2, [2.0, 0.5]), d.source(0).inbox()).status, Status::Relaying);

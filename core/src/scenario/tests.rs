@@ -376,6 +376,15 @@ fn missing_section_is_named() {
 }
 
 #[test]
+fn a_swarm_that_fills_every_start_cell_fits_one_more_does_not() {
+    let text = |n: usize| format!("[framework]\n[arena]\nwidth_m = 0.5\nheight_m = 0.5\n[workers]\ncount = {n}\n");
+    let cells = Scenario::from_toml(&text(1), "one.toml").expect("valid").start_cells().len();
+    assert!(cells > 1, "{cells} cells");
+    assert_eq!(Scenario::from_toml(&text(cells), "full.toml").expect("every cell taken").workers.count as usize, cells);
+    assert_eq!(err(&text(cells + 1)).field, "workers.count");
+}
+
+#[test]
 fn shipped_paper_scenarios_are_valid() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper");
     let mut n = 0;

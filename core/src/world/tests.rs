@@ -642,6 +642,11 @@ fn invalid_payloads_are_counted_as_they_are_reported() {
     w.count_invalid(2);
     w.count_invalid(3);
     assert_eq!(w.radio_counters().dropped_invalid, 5);
+    // ... and those an agent reports in its action (payloads it could not decode).
+    let mut d = Delivery::default();
+    w.step(&[Action { invalid_rx: 4, ..Action::default() }], &mut d);
+    w.step(&[Action { invalid_rx: 1, ..Action::default() }], &mut d);
+    assert_eq!(w.radio_counters().dropped_invalid, 10);
 }
 
 #[test]
