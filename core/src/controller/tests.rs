@@ -694,20 +694,42 @@ fn claim_from(id: u16, t: &Table, row: u16, since: u64) -> Message {
     Message { from: AgentRef { role: Role::Worker, id }, bytes }
 }
 
+/// Six workers, the one green spot of ONE_SPOT (3 places) at (1.5, 1.5), no threshold soon.
+fn mates_scenario() -> Arc<Scenario> {
+    scenario(&ONE_SPOT.replace("count = 1", "count = 6\nforaging_threshold_ticks = 1000"))
+}
+
+/// The spot at (1.5, 1.5) as a table, and a green spot elsewhere.
+fn spot_and_elsewhere() -> (Table, Table) {
+    (table_of(&[green(1.5, 1.5, 0, 0)]), table_of(&[green(0.5, 0.5, 0, 0)]))
+}
+
+/// A robot standing in the spot at (1.5, 1.5) at `tick`.
+fn on_spot(tick: u64) -> Sensors {
+    Sensors { ground: Some(Color::Green), ..sensors(tick, [1.5, 1.5]) }
+}
+
+/// A delivery of `msgs` to one receiver.
+fn tell(msgs: Vec<Message>) -> Delivery {
+    Delivery { inbox: vec![(0..msgs.len() as u32).collect()], messages: msgs }
+}
+
+/// Worker `id` that knows the spot at (1.5, 1.5) and joined it at tick 100, standing in it.
+fn worker_in_spot(id: u16) -> Worker {
+    let mut w =
+        Worker::new(WorkerParams::new(&mates_scenario(), Method::STATIC, id), Color::Green, Rng::stream(1, 2, 3));
+    w.table = spot_and_elsewhere().0;
+    w.step(&on_spot(100), Inbox::EMPTY);
+    w
+}
+
 /// Worker `id` working in the green spot at (1.5, 1.5) since tick 100, told by `mates`
 /// (id, since) that they work there too; the worker's status after hearing them.
 fn worker_told_by(id: u16, mates: &[(u16, u64)]) -> Worker {
-    let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 6\nforaging_threshold_ticks = 1000"));
-    let mut w = Worker::new(WorkerParams::new(&sc, Method::STATIC, id), Color::Green, Rng::stream(1, 2, 3));
-    let spot = table_of(&[green(1.5, 1.5, 0, 0)]);
-    w.table = spot.clone();
-    let on_spot = |tick| Sensors { ground: Some(Color::Green), ..sensors(tick, [1.5, 1.5]) };
-    w.step(&on_spot(100), Inbox::EMPTY);
+    let mut w = worker_in_spot(id);
     assert_eq!(w.status(), Status::Working, "joins the known spot it stands in");
-    let d = Delivery {
-        messages: mates.iter().map(|&(m, since)| claim_from(m, &spot, 0, since)).collect(),
-        inbox: vec![(0..mates.len() as u32).collect()],
-    };
+    let spot = spot_and_elsewhere().0;
+    let d = tell(mates.iter().map(|&(m, since)| claim_from(m, &spot, 0, since)).collect());
     w.step(&on_spot(101), d.source(0).inbox());
     w
 }
@@ -730,32 +752,21 @@ fn w7_a_worker_that_joined_after_the_capacity_leaves_ties_broken_by_id() {
     assert_eq!(w.status(), Status::Working);
     assert_eq!(w.table.rows()[0].deployed, 3);
     // Claims of another spot, or from a courier, do not count, however early.
-    let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 6\nforaging_threshold_ticks = 1000"));
-    let mut w = Worker::new(WorkerParams::new(&sc, Method::STATIC, 5), Color::Green, Rng::stream(1, 2, 3));
-    let spot = table_of(&[green(1.5, 1.5, 0, 0)]);
-    let elsewhere = table_of(&[green(0.5, 0.5, 0, 0)]);
-    w.table = spot.clone();
-    let on_spot = |tick| Sensors { ground: Some(Color::Green), ..sensors(tick, [1.5, 1.5]) };
-    w.step(&on_spot(100), Inbox::EMPTY);
+    let mut w = worker_in_spot(5);
+    let (spot, elsewhere) = spot_and_elsewhere();
     let mut courier = claim_from(4, &spot, 0, 10);
     courier.from.role = Role::Courier;
-    let messages =
-        vec![claim_from(1, &spot, 0, 90), claim_from(2, &spot, 0, 95), claim_from(3, &elsewhere, 0, 20), courier];
-    let d = Delivery { inbox: vec![(0..messages.len() as u32).collect()], messages };
+    let d =
+        tell(vec![claim_from(1, &spot, 0, 90), claim_from(2, &spot, 0, 95), claim_from(3, &elsewhere, 0, 20), courier]);
     w.step(&on_spot(101), d.source(0).inbox());
     assert_eq!(w.status(), Status::Working, "only workers 1 and 2 are ahead of it in this spot");
 }
 
 #[test]
 fn w7_mates_are_forgotten_when_they_leave_or_fall_silent() {
-    let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 6\nforaging_threshold_ticks = 1000"));
-    let mut w = Worker::new(WorkerParams::new(&sc, Method::STATIC, 6), Color::Green, Rng::stream(1, 2, 3));
-    let spot = table_of(&[green(1.5, 1.5, 0, 0)]);
-    let elsewhere = table_of(&[green(0.5, 0.5, 0, 0)]);
-    w.table = spot.clone();
-    let on_spot = |tick| Sensors { ground: Some(Color::Green), ..sensors(tick, [1.5, 1.5]) };
-    w.step(&on_spot(100), Inbox::EMPTY);
-    let tell = |msgs: Vec<Message>| Delivery { inbox: vec![(0..msgs.len() as u32).collect()], messages: msgs };
+    let sc = mates_scenario();
+    let mut w = worker_in_spot(6);
+    let (spot, elsewhere) = spot_and_elsewhere();
     // Two mates ahead of it: fine (capacity 3).
     let d = tell(vec![claim_from(1, &spot, 0, 50), claim_from(2, &spot, 0, 60)]);
     w.step(&on_spot(101), d.source(0).inbox());
@@ -769,9 +780,7 @@ fn w7_mates_are_forgotten_when_they_leave_or_fall_silent() {
     w.step(&on_spot(103), d.source(0).inbox());
     assert_ne!(w.status(), Status::Working, "2, 3 and 4 are ahead of it");
     // The same with worker 2 silent for longer than three flood periods: it is forgotten.
-    let mut w = Worker::new(WorkerParams::new(&sc, Method::STATIC, 6), Color::Green, Rng::stream(1, 2, 3));
-    w.table = spot.clone();
-    w.step(&on_spot(100), Inbox::EMPTY);
+    let mut w = worker_in_spot(6);
     let d = tell(vec![claim_from(2, &spot, 0, 60), claim_from(3, &spot, 0, 70)]);
     w.step(&on_spot(101), d.source(0).inbox());
     let quiet = 101 + 3 * sc.radio.flood_period_ticks + 2;
@@ -783,9 +792,7 @@ fn w7_mates_are_forgotten_when_they_leave_or_fall_silent() {
     w.step(&on_spot(quiet), d.source(0).inbox());
     assert_eq!(w.status(), Status::Working, "worker 2 fell silent: only 3 and 4 are ahead");
     // One tick less: silent for three flood periods and a tick, it is still counted.
-    let mut w = Worker::new(WorkerParams::new(&sc, Method::STATIC, 6), Color::Green, Rng::stream(1, 2, 3));
-    w.table = spot.clone();
-    w.step(&on_spot(100), Inbox::EMPTY);
+    let mut w = worker_in_spot(6);
     let d = tell(vec![claim_from(2, &spot, 0, 60), claim_from(3, &spot, 0, 70)]);
     w.step(&on_spot(101), d.source(0).inbox());
     for t in 102..quiet - 1 {
