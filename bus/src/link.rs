@@ -240,12 +240,22 @@ struct Services {
     ack: iceoryx2::service::port_factory::event::PortFactory<Svc>,
 }
 
+/// What a subscriber's full buffer does with one more sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Overflow {
+    /// The new sample is not delivered (the publisher's `DiscardData`).
+    DropNewest,
+    /// The oldest waiting sample makes room.
+    DropOldest,
+}
+
 fn pubsub(
     node: &Node<Svc>,
     name: &ServiceName,
     publishers: usize,
     subscribers: usize,
     nodes: usize,
+    overflow: Overflow,
 ) -> Result<PubSubFactory<Svc, [u8], ()>, BusError> {
     node.service_builder(name)
         .publish_subscribe::<[u8]>()
@@ -255,7 +265,7 @@ fn pubsub(
         .subscriber_max_buffer_size(BUFFER)
         .subscriber_max_borrowed_samples(2)
         .history_size(0)
-        .enable_safe_overflow(false)
+        .enable_safe_overflow(overflow == Overflow::DropOldest)
         .open_or_create()
         .map_err(ipc("publish-subscribe service"))
 }
@@ -282,14 +292,44 @@ pub const OBSERVERS: usize = 2;
 fn services(env: &RunEnv, node: &Node<Svc>, agents: usize) -> Result<Services, BusError> {
     let nodes = agents + 1 + OBSERVERS;
     Ok(Services {
-        frame: pubsub(node, &env.service("frame")?, 1, agents + OBSERVERS, nodes)?,
+        // Two publishers: the world's, and for a moment the one that takes over when a frame
+        // outgrows its samples (`WorldLink::publish`).
+        frame: pubsub(node, &env.service("frame")?, 2, agents + OBSERVERS, nodes, Overflow::DropNewest)?,
         tick: event(node, &env.service("tick")?, 1, agents.max(1), nodes)?,
         ack: event(node, &env.service("ack")?, agents.max(1), 1, nodes)?,
     })
 }
 
+/// The frame publisher, with samples of `cap` bytes in one fixed segment.
+///
+/// Fixed, not iceoryx2's growing segments: a connection keeps a flag per sample for every
+/// segment a publisher may ever have (255 of them when it may grow), and a publisher's samples
+/// are `subscribers x (buffer + borrowed)`. With growth that is about 2 MB per agent at 1,339
+/// agents, 2.7 GB of touched shared memory, quadratic in the swarm; fixed, it is a byte per
+/// sample. The segment's size is virtual (a sparse file): samples are reused last-in first-out,
+/// so only the few in flight are ever touched.
+fn frame_publisher(frame: &PubSubFactory<Svc, [u8], ()>, cap: usize) -> Result<Publisher<Svc, [u8], ()>, BusError> {
+    frame
+        .publisher_builder()
+        .initial_max_slice_len(cap)
+        .allocation_strategy(AllocationStrategy::Static)
+        .backpressure_strategy(BackpressureStrategy::DiscardData)
+        .create()
+        .map_err(ipc("frame publisher"))
+}
+
+/// The frame samples a run starts with: room for twice the header and agent records (the
+/// messages of a tick rarely outweigh them), at least 64 KiB.
+fn initial_frame_capacity(agents: usize) -> usize {
+    (2 * (frame::HEADER + agents * frame::AGENT_REC)).next_power_of_two().max(64 * 1024)
+}
+
+/// An agent's action service. A full buffer drops its oldest sample: an agent still waiting
+/// for its first frame repeats its hello, and when the world reads the buffer only after the
+/// frame went out (hundreds of agents woken at once on two cores), four stale hellos must not
+/// make it discard the agent's first action.
 fn action_service(env: &RunEnv, node: &Node<Svc>, agent: AgentRef) -> Result<PubSubFactory<Svc, [u8], ()>, BusError> {
-    pubsub(node, &env.service(&format!("action/{}", node_name(agent)))?, 1, 1, 3)
+    pubsub(node, &env.service(&format!("action/{}", node_name(agent)))?, 1, 1, 3, Overflow::DropOldest)
 }
 
 /// What the world learns while collecting one tick's actions.
@@ -301,6 +341,8 @@ pub struct WorldLink {
     node: Node<Svc>,
     agents: Vec<AgentRef>,
     frame_pub: Publisher<Svc, [u8], ()>,
+    /// The largest frame `frame_pub`'s samples hold ([`frame_publisher`]).
+    frame_cap: usize,
     tick: Notifier<Svc>,
     ack: Listener<Svc>,
     wake: Wake,
@@ -330,14 +372,8 @@ impl WorldLink {
         env.install_as_global()?;
         let node = env.node(WORLD_NODE)?;
         let services = services(&env, &node, agents.len())?;
-        let frame_pub = services
-            .frame
-            .publisher_builder()
-            .initial_max_slice_len(64 * 1024)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(ipc("frame publisher"))?;
+        let frame_cap = initial_frame_capacity(agents.len());
+        let frame_pub = frame_publisher(&services.frame, frame_cap)?;
         let tick = services.tick.notifier_builder().create().map_err(ipc("tick notifier"))?;
         let ack = services.ack.listener_builder().create().map_err(ipc("ack listener"))?;
         let wake = Wake::create(&env.wake_path())?;
@@ -351,6 +387,7 @@ impl WorldLink {
             node,
             agents: agents.to_vec(),
             frame_pub,
+            frame_cap,
             tick,
             ack,
             wake,
@@ -447,6 +484,16 @@ impl WorldLink {
     /// Publish one frame (written once into shared memory) and wake every agent.
     pub fn publish(&mut self, parts: &FrameParts<'_>) -> Result<(), BusError> {
         let len = parts.len();
+        if len > self.frame_cap {
+            // A frame that outgrew the samples: a publisher of samples twice its size takes
+            // over (the service admits two, so that no agent is ever without one); the old
+            // one's samples stay valid for whoever still holds them.
+            let cap = (2 * len).next_power_of_two();
+            let bigger = frame_publisher(&self._services.frame, cap)?;
+            self.frame_pub = bigger;
+            self.frame_cap = cap;
+            tracing::debug!(bytes = cap, "frame samples enlarged");
+        }
         let mut sample = self.frame_pub.loan_slice(len).map_err(ipc("loan frame"))?;
         parts.write(sample.payload_mut());
         // The live agents of the frame answer it (a dead one's flag is off, and it leaves).

@@ -1,0 +1,133 @@
+//! The bus between the world and its agents at the edges of its sizing: frames that outgrow
+//! the samples the run started with, and an agent's first action arriving behind hellos the
+//! world has not read yet. The world and the agents are threads of this test, each with its own
+//! iceoryx2 node, doing what `world-server` and `serve_agent` do.
+
+use chapar_bus::frame::{BYE_TICK, FrameParts};
+use chapar_bus::{RunEnv, WorldLink, serve_agent};
+use chapar_core::scenario::{AgentRef, Role};
+use chapar_core::world::{Action, Delivery, Message, Sensors};
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+fn sensors(tick: u64) -> Sensors {
+    Sensors {
+        tick,
+        proximity_m: [0.1; 8],
+        ground: None,
+        gps_m: [0.0, 0.0],
+        compass_rad: 0.0,
+        energy_ticks: 1e6,
+    }
+}
+
+fn workers(n: u16) -> Vec<AgentRef> {
+    (1..=n).map(|id| AgentRef { role: Role::Worker, id }).collect()
+}
+
+/// What an agent read in one tick: the tick, and per message its length and first byte.
+type Heard = (u64, Vec<(usize, u8)>);
+
+/// Start one agent thread per agent; each sends back what it heard, tick by tick.
+fn agents(run: &str, all: &[AgentRef]) -> (Vec<JoinHandle<()>>, mpsc::Receiver<(AgentRef, Vec<Heard>)>) {
+    let (tx, rx) = mpsc::channel();
+    let threads = all
+        .iter()
+        .map(|&me| {
+            let (run, all, tx) = (run.to_string(), all.to_vec(), tx.clone());
+            std::thread::spawn(move || {
+                let mut heard = Vec::new();
+                let end = serve_agent(RunEnv::new(&run).expect("run id"), me, &all, |s, inbox, a| {
+                    heard.push((s.tick, inbox.iter().map(|m| (m.bytes.len(), m.bytes[0])).collect()));
+                    *a = Action::default();
+                });
+                end.expect("the agent runs to the end");
+                let _ = tx.send((me, heard));
+            })
+        })
+        .collect();
+    (threads, rx)
+}
+
+/// Publish the last frame, collect the goodbyes, join the agents.
+fn finish(link: &mut WorldLink, tick: u64, n: usize, threads: Vec<JoinHandle<()>>) {
+    let all_sensors: Vec<_> = (0..n).map(|_| sensors(tick)).collect();
+    let (alive, mut actions, mut got) = (vec![true; n], vec![Action::default(); n], vec![false; n]);
+    link.publish(&FrameParts { tick, over: true, sensors: &all_sensors, alive: &alive, delivery: &Delivery::default() })
+        .expect("publish the end");
+    let _ = link.collect(BYE_TICK, &alive, &mut actions, &mut got, None);
+    for t in threads {
+        t.join().expect("agent thread");
+    }
+}
+
+#[test]
+fn frames_that_outgrow_their_samples_reach_every_agent_whole() {
+    let run = format!("tgrow{:x}", std::process::id());
+    RunEnv::wipe(&run);
+    let all = workers(3);
+    let n = all.len();
+    let mut link = WorldLink::create(RunEnv::new(&run).expect("run id"), &all).expect("world link");
+    let (threads, rx) = agents(&run, &all);
+    assert!(link.wait_for_agents(Duration::from_secs(30), &Vec::new).expect("agents join").is_empty());
+    // The run starts with 64 KiB samples: tick 1 outgrows them, tick 3 outgrows the next ones
+    // too, and the ticks between go back to small frames.
+    let sizes = [100, 100_000, 10, 600_000, 1_000];
+    let (alive, mut actions, mut got) = (vec![true; n], vec![Action::default(); n], vec![false; n]);
+    for (tick, &size) in sizes.iter().enumerate() {
+        let tick = tick as u64;
+        // Agent 1 hears the message of each other agent; the others hear agent 1's.
+        let messages = (0..n).map(|k| Message { from: all[k], bytes: vec![(tick as u8) * 10 + k as u8; size] }).collect();
+        let inbox = vec![vec![1, 2], vec![0], vec![0]];
+        let delivery = Delivery { messages, inbox };
+        let all_sensors: Vec<_> = (0..n).map(|_| sensors(tick)).collect();
+        link.publish(&FrameParts { tick, over: false, sensors: &all_sensors, alive: &alive, delivery: &delivery })
+            .expect("publish");
+        let c = link.collect(tick, &alive, &mut actions, &mut got, None).expect("collect");
+        assert!(got.iter().all(|&g| g) && c.dead.is_empty() && c.hung.is_empty(), "tick {tick}: every agent answered");
+    }
+    finish(&mut link, sizes.len() as u64, n, threads);
+    let mut reports: Vec<_> = rx.iter().collect();
+    drop(link);
+    RunEnv::wipe(&run);
+    reports.sort_by_key(|(a, _)| a.id);
+    assert_eq!(reports.len(), n);
+    for (k, (me, heard)) in reports.iter().enumerate() {
+        let from: &[u8] = if k == 0 { &[1, 2] } else { &[0] };
+        let want: Vec<Heard> = sizes
+            .iter()
+            .enumerate()
+            .map(|(t, &size)| (t as u64, from.iter().map(|&s| (size, (t as u8) * 10 + s)).collect()))
+            .collect();
+        assert_eq!(heard, &want, "{me} read every frame whole and in order");
+    }
+}
+
+#[test]
+fn an_agents_first_action_is_not_lost_behind_hellos_the_world_has_not_read() {
+    let run = format!("thello{:x}", std::process::id());
+    RunEnv::wipe(&run);
+    let all = workers(1);
+    let mut link = WorldLink::create(RunEnv::new(&run).expect("run id"), &all).expect("world link");
+    link.set_reply_deadline(Duration::from_secs(3));
+    let (threads, rx) = agents(&run, &all);
+    assert!(link.wait_for_agents(Duration::from_secs(30), &Vec::new).expect("agents join").is_empty());
+    // The agent repeats its hello until the first frame comes (every 20 ms, doubling to
+    // 320 ms): in 1.5 s it sends more than its buffer of four holds. Then the world publishes
+    // and reads nothing for a while, as a world busy waking a thousand agents does: the action
+    // lands behind the hellos.
+    std::thread::sleep(Duration::from_millis(1500));
+    let (alive, mut actions, mut got) = (vec![true], vec![Action::default()], vec![false]);
+    let frame = [sensors(0)];
+    link.publish(&FrameParts { tick: 0, over: false, sensors: &frame, alive: &alive, delivery: &Delivery::default() })
+        .expect("publish");
+    std::thread::sleep(Duration::from_millis(300));
+    let c = link.collect(0, &alive, &mut actions, &mut got, None).expect("collect");
+    assert!(got[0] && c.hung.is_empty(), "the first action arrived (hung: {:?})", c.hung);
+    finish(&mut link, 1, 1, threads);
+    let reports: Vec<_> = rx.iter().collect();
+    drop(link);
+    RunEnv::wipe(&run);
+    assert_eq!(reports.len(), 1);
+}
