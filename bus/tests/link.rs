@@ -12,14 +12,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 fn sensors(tick: u64) -> Sensors {
-    Sensors {
-        tick,
-        proximity_m: [0.1; 8],
-        ground: None,
-        gps_m: [0.0, 0.0],
-        compass_rad: 0.0,
-        energy_ticks: 1e6,
-    }
+    Sensors { tick, proximity_m: [0.1; 8], ground: None, gps_m: [0.0, 0.0], compass_rad: 0.0, energy_ticks: 1e6 }
 }
 
 fn workers(n: u16) -> Vec<AgentRef> {
@@ -54,8 +47,14 @@ fn agents(run: &str, all: &[AgentRef]) -> (Vec<JoinHandle<()>>, mpsc::Receiver<(
 fn finish(link: &mut WorldLink, tick: u64, n: usize, threads: Vec<JoinHandle<()>>) {
     let all_sensors: Vec<_> = (0..n).map(|_| sensors(tick)).collect();
     let (alive, mut actions, mut got) = (vec![true; n], vec![Action::default(); n], vec![false; n]);
-    link.publish(&FrameParts { tick, over: true, sensors: &all_sensors, alive: &alive, delivery: &Delivery::default() })
-        .expect("publish the end");
+    link.publish(&FrameParts {
+        tick,
+        over: true,
+        sensors: &all_sensors,
+        alive: &alive,
+        delivery: &Delivery::default(),
+    })
+    .expect("publish the end");
     let _ = link.collect(BYE_TICK, &alive, &mut actions, &mut got, None);
     for t in threads {
         t.join().expect("agent thread");
@@ -78,7 +77,8 @@ fn frames_that_outgrow_their_samples_reach_every_agent_whole() {
     for (tick, &size) in sizes.iter().enumerate() {
         let tick = tick as u64;
         // Agent 1 hears the message of each other agent; the others hear agent 1's.
-        let messages = (0..n).map(|k| Message { from: all[k], bytes: vec![(tick as u8) * 10 + k as u8; size] }).collect();
+        let messages =
+            (0..n).map(|k| Message { from: all[k], bytes: vec![(tick as u8) * 10 + k as u8; size] }).collect();
         let inbox = vec![vec![1, 2], vec![0], vec![0]];
         let delivery = Delivery { messages, inbox };
         let all_sensors: Vec<_> = (0..n).map(|_| sensors(tick)).collect();

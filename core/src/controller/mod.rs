@@ -75,17 +75,29 @@ pub struct SpotClaim {
     pub since: u64,
 }
 
-/// A digest of the bytes, eight at a time (the multiply-rotate step of rustc's FxHash, on
-/// little-endian words, the tail padded with zeros): deterministic on every platform, and
-/// each step a bijection of the state for a given word, so two messages of one length that
-/// differ in a single word never collide. Hashing byte by byte (FNV-1a) was most of an
-/// in-process tick at 100 workers: every agent hashes every table it hears.
+/// A digest of the bytes: four lanes, each taking every fourth little-endian word of the bytes
+/// by the multiply-rotate step of rustc's FxHash, folded into one by the same step, then the
+/// words of a tail shorter than four words (the last padded with zeros). Deterministic on every
+/// platform, and each step a bijection of the state for a given word and of the word for a
+/// given state, so two messages of one length that differ in a single word never collide.
+/// Every agent hashes every table it hears: byte by byte (FNV-1a) that was most of an
+/// in-process tick at 100 workers, and one lane of words still a fifth (each step waits for
+/// the one before; four lanes run side by side).
 fn digest(bytes: &[u8]) -> u64 {
     const K: u64 = 0xf135_7aea_2e62_a9c5;
     let step = |h: u64, w: u64| (h.rotate_left(26) ^ w).wrapping_mul(K);
-    let mut words = bytes.chunks_exact(8);
-    let mut h =
-        words.by_ref().fold(0x243f_6a88_85a3_08d3, |h, w| step(h, u64::from_le_bytes(w.try_into().unwrap_or([0; 8]))));
+    let word = |c: &[u8]| u64::from_le_bytes(c.try_into().unwrap_or([0; 8]));
+    let mut lanes: [u64; 4] =
+        [0x243f_6a88_85a3_08d3, 0x1319_8a2e_0370_7344, 0xa409_3822_299f_31d0, 0x082e_fa98_ec4e_6c89];
+    let mut blocks = bytes.chunks_exact(32);
+    for b in blocks.by_ref() {
+        for (k, lane) in lanes.iter_mut().enumerate() {
+            *lane = step(*lane, word(&b[8 * k..8 * k + 8]));
+        }
+    }
+    let mut h = lanes[1..].iter().fold(lanes[0], |h, &l| step(h, l));
+    let mut words = blocks.remainder().chunks_exact(8);
+    h = words.by_ref().fold(h, |h, w| step(h, word(w)));
     let tail = words.remainder();
     if !tail.is_empty() {
         let mut last = [0u8; 8];

@@ -553,8 +553,17 @@ fn a_repeated_table_is_skipped_but_still_tells_who_sent_it_and_its_claim() {
     assert_eq!((last.claims()[0].0, claim.since, claim.color), (worker, 33, Color::Green));
     // The same bytes again, each sender alone: remembered (no decode), the claim still known,
     // and only the station counts as a station.
-    assert!(last.repeat(worker, &claimed.bytes).is_some(), "remembered by digest");
+    assert!(last.repeat(worker, &claimed.bytes).is_some(), "remembered");
     assert!(last.repeat(station, &claimed.bytes).is_none(), "per sender");
+    // Only the same bytes: one byte changed anywhere, a byte fewer or one more is news.
+    for i in 0..claimed.bytes.len() {
+        let mut other = claimed.bytes.clone();
+        other[i] ^= 1;
+        assert!(last.repeat(worker, &other).is_none(), "byte {i} changed");
+    }
+    let n = claimed.bytes.len();
+    assert!(last.repeat(worker, &claimed.bytes[..n - 1]).is_none(), "a byte fewer");
+    assert!(last.repeat(worker, &[claimed.bytes.as_slice(), &[0]].concat()).is_none(), "a byte more");
     let d = Delivery { messages: vec![claimed.clone()], inbox: vec![vec![0]] };
     let h = merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
     assert_eq!((h.added, h.replaced, h.from_station), (0, 0, false), "a repeat from a worker");
@@ -1077,13 +1086,14 @@ fn m2_a_survey_blocked_ahead_gives_up_at_its_fourth_blocked_tick() {
 #[test]
 fn a_digest_is_fixed_by_the_bytes_and_moves_with_any_one_of_them() {
     use super::digest;
-    // The same on every machine: the value of a fixed input is part of the definition.
-    let bytes: Vec<u8> = (0u8..21).collect();
+    // The same on every machine: the value of a fixed input is part of the definition. 75
+    // bytes: two blocks of four lanes, a word, and a tail of three.
+    let bytes: Vec<u8> = (0u8..75).collect();
     assert_eq!(digest(&bytes), digest(&bytes.clone()));
     let golden = digest(&bytes);
     assert_eq!(golden, GOLDEN_DIGEST, "{golden:#018x}");
-    // Any single byte changed, in a whole word or in the tail, changes it; so does a byte
-    // moved from one word to the next.
+    // Any single byte changed, in a lane, in the word after the blocks or in the tail, changes
+    // it; so does a byte moved from one word to the next.
     for i in 0..bytes.len() {
         for flip in [1u8, 0x80, 0xff] {
             let mut other = bytes.clone();
@@ -1094,10 +1104,15 @@ fn a_digest_is_fixed_by_the_bytes_and_moves_with_any_one_of_them() {
     let mut swapped = bytes.clone();
     swapped.swap(7, 8);
     assert_ne!(digest(&swapped), golden, "bytes across a word boundary swapped");
-    let mut words_swapped = bytes.clone();
-    words_swapped[..16].rotate_left(8);
-    assert_ne!(digest(&words_swapped), golden, "two words swapped");
+    for (a, b) in [(0, 8), (0, 32), (56, 64)] {
+        let mut words_swapped = bytes.clone();
+        for k in 0..8 {
+            words_swapped.swap(a + k, b + k);
+        }
+        assert_ne!(digest(&words_swapped), golden, "words at {a} and {b} swapped");
+    }
     assert_ne!(digest(&[0; 8]), digest(&[0; 16]), "the number of zero words counts (with the length kept too)");
+    assert_ne!(digest(&[0; 32]), digest(&[0; 64]), "so does the number of zero blocks");
 }
 
-const GOLDEN_DIGEST: u64 = 0x7384_5285_2af9_507c;
+const GOLDEN_DIGEST: u64 = 0xfd87_1749_19e6_2374;
