@@ -22,8 +22,11 @@ fn workers(n: u16) -> Vec<AgentRef> {
 /// What an agent read in one tick: the tick, and per message its length and first byte.
 type Heard = (u64, Vec<(usize, u8)>);
 
+/// Each agent's report at the end: who it is, and what it heard tick by tick.
+type Report = (AgentRef, Vec<Heard>);
+
 /// Start one agent thread per agent; each sends back what it heard, tick by tick.
-fn agents(run: &str, all: &[AgentRef]) -> (Vec<JoinHandle<()>>, mpsc::Receiver<(AgentRef, Vec<Heard>)>) {
+fn agents(run: &str, all: &[AgentRef]) -> (Vec<JoinHandle<()>>, mpsc::Receiver<Report>) {
     let (tx, rx) = mpsc::channel();
     let threads = all
         .iter()
