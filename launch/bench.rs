@@ -68,6 +68,8 @@ pub struct Row {
     pub startup_s: f64,
     pub agent_rss_mb: f64,
     pub agent_pss_mb: f64,
+    /// The run's shared memory (iceoryx2 and the wake page), MB allocated.
+    pub shm_mb: f64,
     pub world_cpu_pct: f64,
     /// Agents that failed during the measurement (a row with failures measured something else).
     pub failures: usize,
@@ -126,6 +128,7 @@ fn row(workers: u32, r: &RunResult, agents: usize, mode: &str) -> Row {
         startup_s: p.startup_s,
         agent_rss_mb: p.agent_rss_mb,
         agent_pss_mb: p.agent_pss_mb,
+        shm_mb: p.shm_mb,
         world_cpu_pct: p.world_cpu_pct,
         failures: r.faults.len(),
     }
@@ -147,6 +150,7 @@ fn barrier_row(workers: u32, agents: usize, method: Method, ticks: u64) -> Resul
         startup_s: m.startup_s,
         agent_rss_mb: 0.0,
         agent_pss_mb: 0.0,
+        shm_mb: 0.0,
         world_cpu_pct: 0.0,
         failures: 0,
     })
@@ -163,9 +167,9 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     let mut rows = Vec::new();
     if !args.json {
         println!(
-            "| workers | agents | mode | ticks/s | tick p50 µs | tick p99 µs | start-up s | RSS MB/agent | PSS MB/agent | world CPU % |"
+            "| workers | agents | mode | ticks/s | tick p50 µs | tick p99 µs | start-up s | RSS MB/agent | PSS MB/agent | shm MB | world CPU % |"
         );
-        println!("|---|---|---|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|");
     }
     for &n in &args.robots {
         let path = dir.join(format!("bench-{n}.toml"));
@@ -229,7 +233,7 @@ fn print_row(r: &Row, json: bool) -> Result<(), Failure> {
         println!("{}", serde_json::to_string(r).map_err(|e| Failure::Runtime(e.into()))?);
     } else {
         println!(
-            "| {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.2} | {:.1} | {:.1} | {:.0} |",
+            "| {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {:.0} |",
             r.workers,
             r.agents,
             r.mode,
@@ -239,6 +243,7 @@ fn print_row(r: &Row, json: bool) -> Result<(), Failure> {
             r.startup_s,
             r.agent_rss_mb,
             r.agent_pss_mb,
+            r.shm_mb,
             r.world_cpu_pct
         );
     }

@@ -279,6 +279,9 @@ struct ServerHooks {
     pid_rx: std::sync::mpsc::Receiver<(String, i32)>,
     sample_at: u64,
     memory: (f64, f64),
+    /// The run's shared memory at the sample, MB.
+    shm_mb: f64,
+    run_id: String,
     tick_start: Instant,
     tick_us: Vec<f64>,
 }
@@ -297,6 +300,7 @@ impl Hooks<anyhow::Error> for ServerHooks {
         self.tick_start = Instant::now();
         if tick == self.sample_at {
             self.memory = self.sample_memory();
+            self.shm_mb = chapar_bus::RunEnv::shared_memory_bytes(&self.run_id) as f64 / 1e6;
         }
         Ok(())
     }
@@ -360,6 +364,7 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
     let world = World::new(Arc::clone(&sc), method);
     let agents: Vec<_> = world.agents().iter().map(|a| a.agent).collect();
     let n = agents.len();
+    let run_id = env.run_id().to_string();
     let mut link = WorldLink::create(env, &agents)?;
     if let Some(d) = opts.reply_deadline {
         link.set_reply_deadline(d);
@@ -412,6 +417,8 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
         pid_rx,
         sample_at: ticks / 2,
         memory: (0.0, 0.0),
+        shm_mb: 0.0,
+        run_id,
         tick_start: Instant::now(),
         tick_us: Vec::with_capacity(ticks as usize),
     };
@@ -446,6 +453,7 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
         startup_s,
         agent_rss_mb: hooks.memory.0,
         agent_pss_mb: hooks.memory.1,
+        shm_mb: hooks.shm_mb,
         world_cpu_pct: 100.0 * cpu_s / wall_s.max(1e-9),
         detections: std::mem::take(&mut result.perf.detections),
         quiet_waits: result.perf.quiet_waits,

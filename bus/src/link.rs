@@ -152,6 +152,22 @@ impl RunEnv {
         out
     }
 
+    /// Bytes of memory the run's shared-memory files hold now: their allocated blocks, not
+    /// their sizes (a fixed-size frame segment is a sparse file, see `frame_publisher`).
+    pub fn shared_memory_bytes(run_id: &str) -> u64 {
+        fn held(path: &std::path::Path) -> u64 {
+            use std::os::unix::fs::MetadataExt;
+            let Ok(meta) = std::fs::symlink_metadata(path) else { return 0 };
+            if meta.is_dir() {
+                let entries = std::fs::read_dir(path).into_iter().flatten().flatten();
+                entries.map(|e| held(&e.path())).sum()
+            } else {
+                meta.blocks() * 512
+            }
+        }
+        Self::leftovers(run_id).iter().map(|p| held(p)).sum()
+    }
+
     /// Remove everything the run left behind. Call only when none of its processes runs.
     pub fn wipe(run_id: &str) -> usize {
         let left = Self::leftovers(run_id);

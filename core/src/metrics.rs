@@ -280,6 +280,10 @@ pub struct Perf {
     /// Mean resident and proportional set size of an agent process, sampled mid-run (MB).
     pub agent_rss_mb: f64,
     pub agent_pss_mb: f64,
+    /// Shared memory the run's files hold (MB actually allocated, not their sparse sizes:
+    /// iceoryx2's segments, connections and node records, the wake page), sampled with the
+    /// agents' memory.
+    pub shm_mb: f64,
     /// The world-server's CPU time over the tick loop's wall time, percent.
     pub world_cpu_pct: f64,
     /// Failures the world found (not planned), and when on the wall clock.

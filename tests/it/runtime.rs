@@ -201,6 +201,9 @@ fn bench_yields_a_row_per_mode() {
     }
     for r in rows.iter().filter(|r| r["mode"] != "in-process" && r["mode"] != "barrier") {
         assert!(r["agent_pss_mb"].as_f64().is_some_and(|v| v > 0.0), "memory sampled: {r}");
+        // The run's shared memory: the wake page and iceoryx2's files, a few MB for a handful
+        // of agents (the sparse frame segment counts what it holds, not its size).
+        assert!(r["shm_mb"].as_f64().is_some_and(|v| v > 0.0 && v < 64.0), "shared memory sampled: {r}");
         assert!(r["startup_s"].as_f64().is_some_and(|v| v > 0.0));
     }
 }

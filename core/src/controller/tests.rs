@@ -1116,3 +1116,15 @@ fn a_digest_is_fixed_by_the_bytes_and_moves_with_any_one_of_them() {
 }
 
 const GOLDEN_DIGEST: u64 = 0xfd87_1749_19e6_2374;
+
+#[test]
+fn m4_floods_are_staggered_by_id_one_tick_apart() {
+    let due = |id, period| (0..12).filter(|&t| super::flood_due(t, id, period)).collect::<Vec<u64>>();
+    assert_eq!(due(1, 4), [3, 7, 11]);
+    assert_eq!(due(2, 4), [2, 6, 10]);
+    assert_eq!(due(4, 4), [0, 4, 8]);
+    assert_eq!(due(7, 4), [1, 5, 9]);
+    // A period of one (or none) is every tick.
+    assert_eq!(due(3, 1), (0..12).collect::<Vec<_>>());
+    assert_eq!(due(3, 0), (0..12).collect::<Vec<_>>());
+}

@@ -316,6 +316,16 @@ fn w8_the_fill_counts_a_spot_at_most_at_its_capacity() {
 }
 
 #[test]
+fn w8_without_spots_there_is_no_fill_to_average() {
+    let w = |id| AgentRef { role: Role::Worker, id };
+    let mut r = Recorder::with(T, &[w(1), w(2)], &[]);
+    feed_ticks(&mut r, &[], T + 5);
+    let c = r.coverage(&r.spot_results());
+    assert_eq!(c.mean_fill_pct_after_threshold, None, "no places: nothing to fill");
+    assert_eq!(c.idle_robot_ticks, 2 * 6, "both idle from T on");
+}
+
+#[test]
 fn trips_are_counted_by_kind_and_unfinished_ones_judged_by_their_deadline() {
     use crate::world::{TripKind, TripOutcome};
     let start = |tick, agent, to, deadline| Event::TripStarted { tick, agent, to, deadline };
