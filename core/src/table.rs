@@ -90,7 +90,15 @@ impl Row {
 
     /// Same spot as another estimate? (see the module docs)
     pub fn same_spot(&self, color: Color, center: [f64; 2]) -> bool {
-        self.color == color && self.distance_to(center) < MATCH_RADIUS_M
+        if self.color != color {
+            return false;
+        }
+        // The distance is at least |dx| and at least |dy|, in floating point too (the root of
+        // a square is the number, and adding a square never makes a sum smaller), so a row
+        // farther than the radius along an axis is refused without the root: the same answer,
+        // and what makes merging a table into a table of hundreds of rows affordable.
+        let (dx, dy) = (f64::from(self.x_m) - center[0], f64::from(self.y_m) - center[1]);
+        dx.abs() < MATCH_RADIUS_M && dy.abs() < MATCH_RADIUS_M && self.distance_to(center) < MATCH_RADIUS_M
     }
 
     /// Does the square this row describes (side from its capacity, PAPER E2) contain `p`,
@@ -622,6 +630,11 @@ mod tests {
         let r = row(Color::Green, 1.0, 1.0, 0);
         assert!(r.same_spot(Color::Green, [1.0 + MATCH_RADIUS_M * 0.99, 1.0]));
         assert!(!r.same_spot(Color::Green, [1.0 + MATCH_RADIUS_M * 1.01, 1.0]));
+        assert!(r.same_spot(Color::Green, [1.0, 1.0 - MATCH_RADIUS_M * 0.99]));
+        assert!(!r.same_spot(Color::Green, [1.0, 1.0 - MATCH_RADIUS_M * 1.01]));
+        // Within the radius along each axis, beyond it along the diagonal: not the same.
+        assert!(!r.same_spot(Color::Green, [1.0 + MATCH_RADIUS_M * 0.8, 1.0 + MATCH_RADIUS_M * 0.8]));
+        assert!(r.same_spot(Color::Green, [1.0 + MATCH_RADIUS_M * 0.7, 1.0 - MATCH_RADIUS_M * 0.7]));
         assert!(!r.same_spot(Color::Black, [1.0, 1.0]), "color must match");
         // Two adjacent 30 cm spots (touching) are a side apart: never confused.
         assert!(!r.same_spot(Color::Green, [1.3, 1.0]));

@@ -544,6 +544,36 @@ fn a_trip_to_a_goal_outside_any_spot_is_reached_near_it_and_a_charger_is_the_one
 }
 
 #[test]
+fn a_trip_to_a_station_ends_near_the_station_nearest_its_goal_and_counts_its_ticks() {
+    let station =
+        |x: f64| format!("[[stations]]\ncenter_m = [{x}, {x}]\nrange_m = 0.3\nmethods = [\"decentralized\"]\n");
+    let (near, far) = (station(0.5), station(2.5));
+    let mut d = Delivery::default();
+    // Standing by the far station, its trip's goal: reached, whichever of the two the file
+    // lists first (the worker is agent 0, the stations after it).
+    for text in [format!("{near}{far}"), format!("{far}{near}")] {
+        let mut w = World::new(scenario(&text), Method::DECENTRALIZED);
+        let idle = vec![Action::default(); w.agents().len()];
+        let mut go = idle.clone();
+        go[0] = trip_to(TripKind::Station, [2.5, 2.5]);
+        place(&mut w, 0, 2.4, 2.5, 0.0);
+        // The trip starts at tick 2, is reached at once, and ends at tick 5: three ticks long.
+        w.step(&idle, &mut d);
+        w.step(&idle, &mut d);
+        for _ in 0..3 {
+            w.step(&go, &mut d);
+        }
+        w.step(&idle, &mut d);
+        let events = trip_events(&mut w);
+        assert!(matches!(events[0], Event::TripStarted { tick: 2, agent: 0, .. }), "{events:?}");
+        assert!(
+            matches!(events[1], Event::TripEnded { tick: 5, agent: 0, outcome: TripOutcome::Reached, ticks: 3, .. }),
+            "{events:?}"
+        );
+    }
+}
+
+#[test]
 fn each_proximity_sensor_looks_along_its_own_angle() {
     // Turned so that sensor k faces the wall x = 0 square on, 3 cm from it: sensor k reads
     // 3 cm, whatever k. The angles are the e-puck's, written out here (not the constant under
