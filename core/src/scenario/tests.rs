@@ -99,6 +99,12 @@ fn e2_capacity_rounds_to_the_nearest_worker() {
 fn the_values_of_ours_have_their_defaults_and_are_checked() {
     let sc = Scenario::from_toml(BASE, "base.toml").expect("valid");
     assert_eq!(sc.workers.work_ticks, defaults::WORK_TICKS);
+    // PAPER W3: the battery is the three parts of a trip, added.
+    let w = &sc.workers;
+    assert_eq!(
+        Workers { foraging_threshold_ticks: 100, work_ticks: 50, return_ticks: 30, ..w.clone() }.battery_ticks(),
+        180.0
+    );
     assert_eq!(sc.workers.recharge_per_tick, defaults::RECHARGE_PER_TICK);
     assert_eq!(sc.workers.survey_max_ticks, defaults::SURVEY_MAX_TICKS);
     assert_eq!(sc.method.retry_wait_ticks, defaults::RETRY_WAIT_TICKS);
@@ -367,6 +373,10 @@ fn fault_targets_are_checked() {
 fn syntax_error_gives_line_and_column() {
     let e = err("[framework]\nseed = 1\n[arena\nwidth_m = 3.0\n");
     assert!(e.field.starts_with("line 3"), "{e}");
+    // Lines and columns count from 1, a column in characters.
+    assert_eq!(super::line_col("ab\ncde", 0), (1, 1));
+    assert_eq!(super::line_col("ab\ncde", 4), (2, 2));
+    assert_eq!(super::line_col("ab\nçde", 5), (2, 2), "a character of two bytes is one column");
 }
 
 #[test]
