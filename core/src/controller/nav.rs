@@ -511,12 +511,17 @@ count = {n}
             nav.step(&sensed(t, [1.0, 2.0 + 0.001 * t as f64], 3.0, p), goal, &drive);
         }
         assert!(matches!(nav.nav, Some(Nav::Follow { side, .. }) if side == 1.0), "{:?}", nav.nav);
-        nav.step(&sensed(FOLLOW_TICKS + 1, [1.0, 2.3], 3.0, p), goal, &drive);
+        let turning_round = sensed(FOLLOW_TICKS + 1, [1.0, 2.3], 3.0, p);
+        let w = nav.step(&turning_round, goal, &drive);
         assert!(
             matches!(nav.nav, Some(Nav::Follow { side, since, .. }) if side == -1.0 && since == FOLLOW_TICKS + 1),
             "{:?}",
             nav.nav
         );
+        // ... and that tick's wheels already follow the other way (here they differ: nothing is
+        // seen on the new side, so it bends round towards where the boundary should be).
+        assert_eq!(w, Navigator::default().follow(&turning_round, -1.0, &drive));
+        assert_ne!(w, Navigator::default().follow(&turning_round, 1.0, &drive));
     }
 
     #[test]
@@ -572,6 +577,62 @@ count = {n}
             nav.step(&sensed(0, [1.0, 1.0], 0.0, p), [2.0, 1.0], &drive);
             assert_eq!(matches!(nav.nav, Some(Nav::Follow { .. })), follows, "ps{k} at {reading}: {:?}", nav.nav);
         }
+    }
+
+    #[test]
+    fn a_boundary_met_seeking_is_kept_on_the_side_it_was_seen_on() {
+        // Seen by the right front rays: followed with the boundary on the right (side -1),
+        // by the left ones: on the left; and the first wheels of each are mirror images.
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        let meet = |k: usize| {
+            let mut p = [drive.sensor_range_m; 8];
+            p[k] = 0.5 * BLOCKED_M;
+            let mut nav = Navigator::default();
+            let w = nav.step(&sensed(0, [1.0, 1.0], 0.0, p), [2.0, 1.0], &drive);
+            let Some(Nav::Follow { side, .. }) = nav.nav else { panic!("ps{k}: {:?}", nav.nav) };
+            (side, w)
+        };
+        let ((right, wr), (left, wl)) = (meet(0), meet(7));
+        assert_eq!((right, left), (-1.0, 1.0));
+        assert_eq!(wr, [wl[1], wl[0]], "mirror images");
+        assert_ne!(wr[0], wr[1], "turning, not straight on");
+    }
+
+    #[test]
+    fn seeking_steers_in_proportion_to_the_goals_bearing() {
+        // Within half a radian of the goal it drives on, the wheels 0.8 x the bearing apart
+        // (as a share of cruise): a goal 0.3 rad to the left speeds up the right wheel.
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        let clear = [drive.sensor_range_m; 8];
+        for err in [0.3f64, -0.3, 0.45] {
+            let goal = [1.0 + err.cos(), 1.0 + err.sin()];
+            let mut nav = Navigator::default();
+            let w = nav.step(&sensed(0, [1.0, 1.0], 0.0, clear), goal, &drive);
+            let c = drive.cruise_rad_s;
+            let want = [c * (1.0 - 0.8 * err), c * (1.0 + 0.8 * err)];
+            assert!(
+                (w[0] - want[0]).abs() < 1e-9 && (w[1] - want[1]).abs() < 1e-9,
+                "bearing {err}: {w:?}, want {want:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_stall_met_seeking_follows_on_the_line_from_where_the_seek_began() {
+        // Seeking from (1.0, 1.0), it gets to (1.2, 1.0) and stays there, wheels turning: the
+        // boundary it follows then is left on Bug2's line from the seek's start, not from here.
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        let clear = [drive.sensor_range_m; 8];
+        let goal = [2.0, 1.0];
+        let mut nav = Navigator::default();
+        nav.step(&sensed(0, [1.0, 1.0], 0.0, clear), goal, &drive);
+        for t in 1..=STALL_TICKS as u64 + 1 {
+            nav.step(&sensed(t, [1.2, 1.0], 0.0, clear), goal, &drive);
+        }
+        assert!(matches!(nav.nav, Some(Nav::Follow { from, .. }) if from == [1.0, 1.0]), "{:?}", nav.nav);
     }
 
     #[test]

@@ -1128,3 +1128,20 @@ fn m4_floods_are_staggered_by_id_one_tick_apart() {
     assert_eq!(due(3, 1), (0..12).collect::<Vec<_>>());
     assert_eq!(due(3, 0), (0..12).collect::<Vec<_>>());
 }
+
+#[test]
+fn m2_a_survey_backs_slowly_onto_the_edge_it_just_crossed() {
+    use super::survey::{Survey, SurveyStep};
+    let sc = scenario(ONE_SPOT);
+    let drive = worker_params(&sc, Method::STATIC).drive;
+    let mut survey = Survey::start(Color::Green, 0, 150);
+    let inside = |tick| Sensors { ground: Some(Color::Green), ..sensors(tick, [1.5, 1.5]) };
+    let outside = |tick| Sensors { ground: None, ..sensors(tick, [1.6, 1.5]) };
+    let SurveyStep::Drive(ahead) = survey.step(&inside(0), &drive) else { panic!("drives across the spot") };
+    assert!(ahead[0] > 0.0 && ahead[1] > 0.0, "across the spot: forward, {ahead:?}");
+    // Out of the spot: back, slower, from the first tick outside on.
+    for t in 1..4 {
+        let SurveyStep::Drive(back) = survey.step(&outside(t), &drive) else { panic!("tick {t}: drives") };
+        assert!(back[0] < 0.0 && back[1] < 0.0 && -back[0] < ahead[0], "tick {t}: backing slowly, {back:?}");
+    }
+}

@@ -158,11 +158,17 @@ mod tests {
     fn w2_walks_straight_and_turns_at_random() {
         let mut walk = RandomWalk::new(4.0);
         let mut rng = Rng::stream(2, 0, 0);
-        let (mut straight, mut turning) = (0, 0);
+        let (mut straight, mut left, mut right) = (0, 0, 0);
         for t in 0..1000 {
             let w = walk.step(&sensors(t, [0.06; 8]), &mut rng);
-            if w[0] == w[1] { straight += 1 } else { turning += 1 }
+            match w[0].total_cmp(&w[1]) {
+                std::cmp::Ordering::Equal => straight += 1,
+                std::cmp::Ordering::Less => left += 1,
+                std::cmp::Ordering::Greater => right += 1,
+            }
         }
-        assert!(straight > 600 && turning > 30, "straight {straight}, turning {turning}");
+        assert!(straight > 600 && left + right > 30, "straight {straight}, turning {left} + {right}");
+        // Either way, about as often (a fair coin per turn).
+        assert!(left > 10 && right > 10, "left {left}, right {right}");
     }
 }
