@@ -404,6 +404,30 @@ count = {n}
     }
 
     #[test]
+    fn a_robot_stalled_while_following_backs_away_from_the_boundary_it_follows() {
+        let sc = walled(1);
+        let drive = drive_of(&sc);
+        let w = 0.5 * drive.cruise_rad_s;
+        let goal = [2.9, 2.9];
+        // Following with the boundary at its distance (on the left, side +1; on the right, -1),
+        // wheels forward, not moving: it backs up turning away from that side.
+        for (side, k, backing) in [(1.0, 5, [0.0, -2.0 * w]), (-1.0, 2, [-2.0 * w, 0.0])] {
+            let mut nav = Navigator {
+                goal: Some(goal),
+                nav: Some(Nav::Follow { side, hit_m: 5.0, from: [0.0, 0.0], since: 0, lost: 0, offset: 1.0 }),
+                ..Navigator::default()
+            };
+            let mut p = [0.06; 8];
+            p[k] = KEEP_M;
+            let s = |t| sensed(t, [1.0, 2.0], 3.0, p);
+            let ahead = nav.step(&s(1), goal, &drive);
+            assert!(ahead[0] > 0.0 && ahead[1] > 0.0, "side {side}: follows on, {ahead:?}");
+            nav.step(&s(2), goal, &drive);
+            assert_eq!(nav.step(&s(3), goal, &drive), backing, "side {side}");
+        }
+    }
+
+    #[test]
     fn a_robot_stalled_by_something_no_ray_sees_follows_it_on_its_right() {
         // Nothing seen on either side (every ray at its range): the tie goes to the right
         // (side -1), so it backs away turning left (turn = +1).
