@@ -246,6 +246,9 @@ fn w6_takes_a_new_spot_of_its_color_on_the_way() {
     assert_eq!(r.spots[0].deployed_at_end, 1, "took the spot on the way: {:?}", r.spots);
     assert_eq!(r.spots[1].deployed_at_end, 0);
     assert_eq!(worker(&sim, 0).table.len(), 2, "and recorded it");
+    // The trip it had announced to the far spot ended redirected (the world heard it say so).
+    let t = r.trips.to_spot;
+    assert_eq!((t.started, t.redirected, t.reached), (1, 1, 0), "{t:?}");
 }
 
 #[test]
@@ -882,6 +885,65 @@ fn w6_a_known_spot_on_the_way_is_taken_only_if_it_still_needs_robots() {
     w.step(&on_near(3), Inbox::EMPTY);
     assert_eq!((w.status(), w.target()), (Status::Working, Some(1)));
     assert_eq!(w.table.rows()[1].deployed, 2, "M2: it counts itself in");
+}
+
+#[test]
+fn w5_arriving_at_the_chosen_spot_joins_it_unless_it_filled_that_tick() {
+    let spot = green(1.5, 1.5, 0, 0);
+    let at_spot = |t| Sensors { ground: Some(Color::Green), ..sensors(t, [1.5, 1.5]) };
+    // Places left: it joins, and the trip simply ends there (nothing given up).
+    let mut w = travelling_worker(&[spot]);
+    let a = w.step(&at_spot(3), Inbox::EMPTY);
+    assert_eq!((w.status(), a.abandon), (Status::Working, None));
+    // The same arrival, and a neighbour's table says in that tick that the spot is full: not
+    // joined, the trip given up (PAPER W7).
+    let mut w = travelling_worker(&[spot]);
+    let full = Row { deployed: 3, needed: 0, occupied: true, ..green(1.5, 1.5, 0, 3) };
+    let d = delivery_of(&[(AgentRef { role: Role::Worker, id: 2 }, &table_of(&[full]))]);
+    let a = w.step(&at_spot(3), d.source(0).inbox());
+    assert_ne!(w.status(), Status::Working, "a full spot is not joined");
+    assert_eq!(a.abandon, Some(crate::world::Abandon::Redirected));
+}
+
+#[test]
+fn w7_while_waiting_to_decide_again_only_a_spot_of_its_color_is_looked_at() {
+    // Travelling to the only spot it knows, it learns the spot is full: it gives up and waits
+    // before deciding again (PAPER W7), walking.
+    let waiting = || {
+        let mut w = travelling_worker(&[green(2.5, 1.5, 0, 0)]);
+        let full = Row { deployed: 3, needed: 0, occupied: true, ..green(2.5, 1.5, 0, 3) };
+        let d = delivery_of(&[(AgentRef { role: Role::Worker, id: 2 }, &table_of(&[full]))]);
+        w.step(&sensors(3, [0.6, 1.5]), d.source(0).inbox());
+        assert_eq!((w.status(), w.target()), (Status::Foraging, None), "waiting");
+        w
+    };
+    // A spot of the other color: walked over (a forager would survey it, PAPER W4).
+    let mut w = waiting();
+    w.step(&Sensors { ground: Some(Color::Black), ..sensors(4, [0.7, 1.5]) }, Inbox::EMPTY);
+    assert_eq!(w.status(), Status::Foraging);
+    // One of its color, unknown: surveyed.
+    let mut w = waiting();
+    w.step(&Sensors { ground: Some(Color::Green), ..sensors(4, [0.7, 1.5]) }, Inbox::EMPTY);
+    assert_eq!(w.status(), Status::Surveying);
+}
+
+#[test]
+fn m2_a_spot_found_with_a_full_table_is_not_announced() {
+    // The table already holds MAX_ROWS rows (far-away black spots): the survey's spot has no
+    // row to go in, so it is not announced as found, and not joined.
+    let sc = scenario(ONE_SPOT);
+    let mut sim = Simulation::new(sc, Method::STATIC);
+    place(&mut sim, 0, [1.36, 1.5], 0.0);
+    let rows: Vec<Row> = (0..crate::table::MAX_ROWS)
+        .map(|k| black(0.1 + 0.16 * (k % 16) as f64, 0.1 + 0.16 * (k / 16) as f64, 0, 0))
+        .collect();
+    if let Agent::Worker(w) = &mut sim.agents_mut()[0] {
+        w.table = table_of(&rows);
+    }
+    sim.run(Some(200));
+    let r = sim.result();
+    assert_eq!(r.spots[0].first_found_tick, None, "{:?}", r.spots[0]);
+    assert_eq!((r.before_threshold.green_spots_found, r.spots[0].deployed_at_end), (0, 0));
 }
 
 #[test]
