@@ -507,8 +507,11 @@ count = {n}
         }
         nav.step(&sensed(LOST_TICKS as u64 + 1, [1.0, 2.3], 3.0, clear), goal, &drive);
         assert!(matches!(nav.nav, Some(Nav::Seek { .. })), "{:?}", nav.nav);
-        // A boundary on the followed side keeps it following; one only on the other side does not.
+        // A boundary on the followed side keeps it following, and so does one seen by either
+        // front ray alone; one only on the other side does not.
         for (side, k, keeps) in [
+            (1.0, 0, true),
+            (-1.0, 7, true),
             (1.0, 5, true),
             (1.0, 4, true),
             (1.0, 6, true),

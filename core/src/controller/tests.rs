@@ -928,6 +928,25 @@ fn w7_while_waiting_to_decide_again_only_a_spot_of_its_color_is_looked_at() {
 }
 
 #[test]
+fn w6_a_survey_that_ends_on_a_known_full_spot_does_not_join_it() {
+    // The table knows the spot, 10 cm off its true centre and full: entering it at its edge,
+    // where the known square does not reach, the worker surveys it, finds the known row, and
+    // leaves it be (it needs nobody); with a place left in the row it joins.
+    let known = |needed: u16| Row { deployed: 3 - needed, needed, occupied: true, ..green(1.6, 1.5, 0, 0) };
+    for (needed, joins) in [(0, 0), (1, 1)] {
+        let mut sim = Simulation::new(scenario(ONE_SPOT), Method::STATIC);
+        place(&mut sim, 0, [1.36, 1.5], 0.0);
+        if let Agent::Worker(w) = &mut sim.agents_mut()[0] {
+            w.table = table_of(&[known(needed)]);
+        }
+        let surveyed = drive_until(&mut sim, 200, |sim| worker(sim, 0).status() == Status::Surveying);
+        assert!(surveyed, "needed {needed}: surveys the spot it does not recognise");
+        sim.run(Some(200));
+        assert_eq!(sim.result().spots[0].deployed_at_end, joins, "needed {needed}");
+    }
+}
+
+#[test]
 fn m2_a_spot_found_with_a_full_table_is_not_announced() {
     // The table already holds MAX_ROWS rows (far-away black spots): the survey's spot has no
     // row to go in, so it is not announced as found, and not joined.
