@@ -11,6 +11,15 @@ use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+/// Removes the run's iceoryx2 files when dropped, a failed assertion included.
+struct Wiped(String);
+
+impl Drop for Wiped {
+    fn drop(&mut self) {
+        RunEnv::wipe(&self.0);
+    }
+}
+
 fn sensors(tick: u64) -> Sensors {
     Sensors { tick, proximity_m: [0.1; 8], ground: None, gps_m: [0.0, 0.0], compass_rad: 0.0, energy_ticks: 1e6 }
 }
@@ -68,6 +77,7 @@ fn finish(link: &mut WorldLink, tick: u64, n: usize, threads: Vec<JoinHandle<()>
 fn frames_that_outgrow_their_samples_reach_every_agent_whole() {
     let run = format!("tgrow{:x}", std::process::id());
     RunEnv::wipe(&run);
+    let _wiped = Wiped(run.clone());
     let all = workers(3);
     let n = all.len();
     let mut link = WorldLink::create(RunEnv::new(&run).expect("run id"), &all).expect("world link");
@@ -93,7 +103,6 @@ fn frames_that_outgrow_their_samples_reach_every_agent_whole() {
     finish(&mut link, sizes.len() as u64, n, threads);
     let mut reports: Vec<_> = rx.iter().collect();
     drop(link);
-    RunEnv::wipe(&run);
     reports.sort_by_key(|(a, _)| a.id);
     assert_eq!(reports.len(), n);
     for (k, (me, heard)) in reports.iter().enumerate() {
@@ -111,6 +120,7 @@ fn frames_that_outgrow_their_samples_reach_every_agent_whole() {
 fn an_agents_first_action_is_not_lost_behind_hellos_the_world_has_not_read() {
     let run = format!("thello{:x}", std::process::id());
     RunEnv::wipe(&run);
+    let _wiped = Wiped(run.clone());
     let all = workers(1);
     let mut link = WorldLink::create(RunEnv::new(&run).expect("run id"), &all).expect("world link");
     link.set_reply_deadline(Duration::from_secs(3));
@@ -131,6 +141,5 @@ fn an_agents_first_action_is_not_lost_behind_hellos_the_world_has_not_read() {
     finish(&mut link, 1, 1, threads);
     let reports: Vec<_> = rx.iter().collect();
     drop(link);
-    RunEnv::wipe(&run);
     assert_eq!(reports.len(), 1);
 }
