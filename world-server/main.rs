@@ -297,11 +297,13 @@ impl Hooks<anyhow::Error> for ServerHooks {
                 let _ = tap.flush();
             }
         })?;
-        self.tick_start = Instant::now();
+        // Sampled before the tick's clock starts: reading every agent's /proc file and walking
+        // the run's files (tens of thousands at a thousand agents) is not the tick's work.
         if tick == self.sample_at {
             self.memory = self.sample_memory();
             self.shm_mb = chapar_bus::RunEnv::shared_memory_bytes(&self.run_id) as f64 / 1e6;
         }
+        self.tick_start = Instant::now();
         Ok(())
     }
 
