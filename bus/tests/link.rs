@@ -20,6 +20,19 @@ impl Drop for Wiped {
     }
 }
 
+/// A run named `name` (and this process) with `n` workers as threads, every one joined: the
+/// guard of its files, the world's link, the agents, their threads and their reports.
+fn start(name: &str, n: u16) -> (Wiped, WorldLink, Vec<AgentRef>, Vec<JoinHandle<()>>, mpsc::Receiver<Report>) {
+    let run = format!("{name}{:x}", std::process::id());
+    RunEnv::wipe(&run);
+    let wiped = Wiped(run.clone());
+    let all = workers(n);
+    let mut link = WorldLink::create(RunEnv::new(&run).expect("run id"), &all).expect("world link");
+    let (threads, rx) = agents(&run, &all);
+    assert!(link.wait_for_agents(Duration::from_secs(30), &Vec::new).expect("agents join").is_empty());
+    (wiped, link, all, threads, rx)
+}
+
 fn sensors(tick: u64) -> Sensors {
     Sensors { tick, proximity_m: [0.1; 8], ground: None, gps_m: [0.0, 0.0], compass_rad: 0.0, energy_ticks: 1e6 }
 }
@@ -75,14 +88,8 @@ fn finish(link: &mut WorldLink, tick: u64, n: usize, threads: Vec<JoinHandle<()>
 
 #[test]
 fn frames_that_outgrow_their_samples_reach_every_agent_whole() {
-    let run = format!("tgrow{:x}", std::process::id());
-    RunEnv::wipe(&run);
-    let _wiped = Wiped(run.clone());
-    let all = workers(3);
+    let (_wiped, mut link, all, threads, rx) = start("tgrow", 3);
     let n = all.len();
-    let mut link = WorldLink::create(RunEnv::new(&run).expect("run id"), &all).expect("world link");
-    let (threads, rx) = agents(&run, &all);
-    assert!(link.wait_for_agents(Duration::from_secs(30), &Vec::new).expect("agents join").is_empty());
     // The run starts with 64 KiB samples: tick 1 outgrows them, tick 3 outgrows the next ones
     // too, and the ticks between go back to small frames.
     let sizes = [100, 100_000, 10, 600_000, 1_000];
@@ -118,14 +125,8 @@ fn frames_that_outgrow_their_samples_reach_every_agent_whole() {
 
 #[test]
 fn an_agents_first_action_is_not_lost_behind_hellos_the_world_has_not_read() {
-    let run = format!("thello{:x}", std::process::id());
-    RunEnv::wipe(&run);
-    let _wiped = Wiped(run.clone());
-    let all = workers(1);
-    let mut link = WorldLink::create(RunEnv::new(&run).expect("run id"), &all).expect("world link");
+    let (_wiped, mut link, _, threads, rx) = start("thello", 1);
     link.set_reply_deadline(Duration::from_secs(3));
-    let (threads, rx) = agents(&run, &all);
-    assert!(link.wait_for_agents(Duration::from_secs(30), &Vec::new).expect("agents join").is_empty());
     // The agent repeats its hello until the first frame comes (every 20 ms, doubling to
     // 320 ms): in 1.5 s it sends more than its buffer of four holds. Then the world publishes
     // and reads nothing for a while, as a world busy waking a thousand agents does: the action
