@@ -199,6 +199,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
                     reply_deadline: None,
                     floor: m == "floor",
                     record: (m == "record").then_some(recording.as_path()),
+                    hosts: None,
                 })?,
             };
             let r = row(n, &result, agents, mode);

@@ -405,6 +405,7 @@ fn one_run(sweep: &Sweep, out: &Path, job: &Job, in_process: bool) -> Result<Run
         reply_deadline: None,
         floor: false,
         record: None,
+        hosts: None,
     })
 }
 

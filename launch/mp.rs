@@ -42,6 +42,35 @@ pub struct Launch<'a> {
     pub reply_deadline: Option<Duration>,
     /// Record the run to this MCAP file (the world-server writes it).
     pub record: Option<&'a Path>,
+    /// A hosts file: agents it places on other machines run there (`docs/hosts.md`), bridged
+    /// by `chapar-host bridge`; checked by [`check_hosts`] before the run.
+    pub hosts: Option<&'a Path>,
+}
+
+/// Check a hosts file for a run of `scenario` with `method` (exit 2 on what is wrong): it
+/// reads, its credentials read, every agent has a place, and no agent placed on another host
+/// has a controller from outside (its program is a file on this machine).
+pub fn check_hosts(path: &Path, scenario: &Scenario, method: Method) -> Result<Vec<Option<usize>>, Failure> {
+    let hosts = chapar_bus::hosts::Hosts::load(path).map_err(|e| Failure::Input(e.into()))?;
+    chapar_bus::hosts::first_credentials(&hosts.credentials)
+        .map_err(|e| Failure::Input(anyhow!("{}: credentials: {e}", path.display())))?;
+    let list = scenario.agent_list(method);
+    let place = hosts.place(&list).map_err(|e| Failure::Input(anyhow!("{}: {e}", path.display())))?;
+    for (a, p) in list.iter().zip(&place) {
+        let theirs = match a.role {
+            Role::Worker => scenario.workers.controller.is_some(),
+            Role::Courier => scenario.couriers.controller.is_some(),
+            Role::Station => false,
+        };
+        if let (Some(k), true) = (p, theirs) {
+            return Err(Failure::Input(anyhow!(
+                "{}: {a} is placed on host {} but its role has a controller from outside, which runs on the world's host only",
+                path.display(),
+                hosts.hosts[*k].name
+            )));
+        }
+    }
+    Ok(place)
 }
 
 /// A live viewer attached to a run: the world's snapshots go to `hub`, the paces the page asks
@@ -148,7 +177,43 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
     let world_pid = world.id().map(|p| p.to_string()).unwrap_or_default();
     let mut agents: Vec<Child> = Vec::new();
     let list = launch.scenario.agent_list(launch.method);
+    let place = match launch.hosts {
+        Some(path) => match check_hosts(path, launch.scenario, launch.method) {
+            Ok(place) => place,
+            Err(e) => {
+                stop_all(&mut world, &mut []).await;
+                return Err(e);
+            }
+        },
+        None => vec![None; list.len()],
+    };
+    // The agents of other hosts: the bridge starts them there and stands in for them here.
+    let mut bridge = match launch.hosts {
+        Some(path) => {
+            let bin = sibling("chapar-host").map_err(Failure::Runtime)?;
+            let mut c = command(&bin);
+            c.args(["bridge", "--run", run_id, "--method", method, "--seed", &seed, "--scenario", &scenario]);
+            c.arg("--hosts").arg(path).env("CHAPAR_WORLD_PID", &world_pid);
+            if let Some(t) = launch.ticks {
+                c.args(["--ticks", &t.to_string()]);
+            }
+            if launch.floor {
+                c.arg("--floor");
+            }
+            for (who, b) in launch.hooks {
+                c.args(["--hook", &format!("{who}={b}")]);
+            }
+            if let Some(d) = launch.reply_deadline {
+                c.args(["--reply-deadline-ms", &d.as_millis().to_string()]);
+            }
+            Some(c.spawn().map_err(|e| Failure::Runtime(anyhow!("cannot start chapar-host bridge: {e}")))?)
+        }
+        None => None,
+    };
     for (index, &a) in list.iter().enumerate() {
+        if place[index].is_some() {
+            continue;
+        }
         let id = a.id.to_string();
         // A program the scenario names for the role (docs/protocol.md), else ours.
         let theirs = match a.role {
@@ -224,13 +289,29 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         }
         result
     });
+    let bridge_failed = async {
+        match bridge.as_mut() {
+            Some(b) => match b.wait().await {
+                Ok(s) if s.success() => std::future::pending().await,
+                other => other,
+            },
+            None => std::future::pending().await,
+        }
+    };
     let status = tokio::select! {
         s = world.wait() => s.map_err(|e| Failure::Runtime(anyhow!("waiting for world-server: {e}")))?,
         _ = tokio::signal::ctrl_c() => {
+            agents.extend(bridge.take());
             stop_all(&mut world, &mut agents).await;
             return Err(Failure::Runtime(anyhow!("interrupted")));
         }
+        b = bridge_failed => {
+            agents.extend(bridge.take());
+            stop_all(&mut world, &mut agents).await;
+            return Err(Failure::Runtime(anyhow!("the bridge to the other hosts failed ({b:?}; its error is above)")));
+        }
     };
+    agents.extend(bridge.take());
     // The world has finished: agents leave on their own once they have seen the last frame.
     let grace = tokio::time::sleep(EXIT_GRACE);
     tokio::pin!(grace);
@@ -248,7 +329,13 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
     if !status.success() {
         return Err(Failure::Runtime(anyhow!("world-server failed ({status})")));
     }
-    serde_json::from_str(out.trim()).map_err(|e| Failure::Runtime(anyhow!("world-server printed no result: {e}")))
+    let mut result: RunResult = serde_json::from_str(out.trim())
+        .map_err(|e| Failure::Runtime(anyhow!("world-server printed no result: {e}")))?;
+    if launch.hosts.is_some() {
+        // The world cannot tell a bridged agent from a local one; the launcher can.
+        result.mode = result.mode.replacen("multi-process", "multi-host", 1);
+    }
+    Ok(result)
 }
 
 async fn stop_all(world: &mut Child, agents: &mut [Child]) {

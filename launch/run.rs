@@ -57,6 +57,10 @@ pub struct RunArgs {
     /// Name the run's iceoryx2 resources (default: a fresh id). For tests and debugging.
     #[arg(long, hide = true)]
     pub run_id: Option<String>,
+    /// Run agents on other machines too (`docs/hosts.md`): the hosts file names them (zenoh
+    /// endpoints of their `chapar-host serve`), the shared credentials, and who runs where.
+    #[arg(long, value_name = "HOSTS.toml")]
+    pub hosts: Option<PathBuf>,
     /// Record the run as MCAP (Foxglove, Lichtblick; `chapar render`, `chapar view`). With
     /// --runs N each run gets its own file, the seed before the extension (run.s7.mcap).
     #[arg(long, value_name = "FILE")]
@@ -158,6 +162,12 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
         return Err(Failure::Input(anyhow!("--pace paces a viewed run: add --view")));
     }
     let method = args.method.unwrap_or(base.method.method);
+    if let Some(path) = &args.hosts {
+        if args.in_process {
+            return Err(Failure::Input(anyhow!("--hosts needs the multi-process runtime (drop --in-process)")));
+        }
+        crate::mp::check_hosts(path, &base, method)?;
+    }
     let mut checked = base.clone();
     if let Some(t) = args.ticks {
         checked.framework.run_ticks = t;
@@ -187,6 +197,7 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
             floor: false,
             reply_deadline: args.reply_deadline_ms.map(std::time::Duration::from_millis),
             record: record.as_deref(),
+            hosts: args.hosts.as_deref(),
         };
         if args.view {
             let pace = args.pace.unwrap_or(8.0 / sc.framework.control_period_s);

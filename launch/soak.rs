@@ -129,6 +129,7 @@ pub fn run(args: &SoakArgs) -> Result<(), Failure> {
             reply_deadline: None,
             floor: false,
             record: None,
+            hosts: None,
         });
         let killed_outside = killer.map(|k| k.join().unwrap_or(false)).unwrap_or(false);
         match result {

@@ -322,6 +322,11 @@ impl InboxSource for FrameInbox<'_> {
 /// and any agent that only uses the iceoryx2 events) the world wakes it and hears it by events.
 pub const HELLO_WAKE_PAGE: u16 = 1;
 
+/// A hello's flag: the agent runs on another host and this hello comes from the bridge that
+/// stands in for it on the world's host (`docs/hosts.md`). The world does not kill such an agent
+/// itself when it fails it: the agent's own host does, before the agent sees another frame.
+pub const HELLO_BRIDGED: u16 = 2;
+
 /// What a hello says.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Hello {

@@ -10,6 +10,8 @@
 //!   end ([`AgentLink`]): handshake, lockstep, blocking waits, dead-node detection and cleanup.
 //! - [`wake`]: the lockstep wake-up, one futex word the world bumps and one the agents count
 //!   their answers into.
+//! - [`hosts`]: a hosts file (`--hosts`): which machines lend agents, their credentials, and
+//!   which agent runs where.
 //! - [`process`]: dying with the launcher.
 //! - [`agent`]: the public API of a controller written outside chapar (`agent::run`).
 //! - [`behaviour`]: what an agent process does with its frames (its controller, or a test hook).
@@ -17,9 +19,12 @@
 pub mod agent;
 pub mod behaviour;
 pub mod frame;
+pub mod hosts;
 pub mod link;
 pub mod process;
 pub mod wake;
 
 pub use behaviour::Behaviour;
-pub use link::{AgentEnd, AgentLink, BusError, Collected, Frame, FrameObserver, RunEnv, WorldLink, serve_agent};
+pub use link::{
+    AgentEnd, AgentLink, BusError, Collected, Frame, FrameObserver, FrameTap, RunEnv, StandIn, WorldLink, serve_agent,
+};

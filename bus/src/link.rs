@@ -43,7 +43,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use chapar_core::scenario::AgentRef;
 use chapar_core::world::Action;
 
-use crate::frame::{self, BYE_TICK, FrameLayout, FrameParts, FrameView, HELLO_WAKE_PAGE, Hello};
+use crate::frame::{self, BYE_TICK, FrameLayout, FrameParts, FrameView, HELLO_BRIDGED, HELLO_WAKE_PAGE, Hello};
 use crate::wake::{Wake, WakeError};
 
 type Svc = ipc::Service;
@@ -351,6 +351,29 @@ fn action_service(env: &RunEnv, node: &Node<Svc>, agent: AgentRef) -> Result<Pub
 /// What the world learns while collecting one tick's actions.
 pub type Collected = chapar_core::runner::Answers;
 
+/// What one sample waiting in an agent's action buffer is, to a collect.
+enum Take {
+    /// The answer to this tick.
+    Answer,
+    /// The answer to an older tick: skipped.
+    Old,
+    /// Not an action: counted, and the agent's answer is an empty action.
+    Invalid,
+}
+
+/// A frame that is already encoded, published as it is.
+struct Encoded<'a>(&'a [u8]);
+
+impl FrameLayout for Encoded<'_> {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    fn write(&self, buf: &mut [u8]) {
+        buf.copy_from_slice(self.0);
+    }
+}
+
 /// The world-server's end of the bus.
 pub struct WorldLink {
     env: RunEnv,
@@ -364,6 +387,8 @@ pub struct WorldLink {
     wake: Wake,
     /// Some agent waits on the events, not the wake page: notify `tick`, wait on `ack`.
     events: bool,
+    /// Per agent: it runs on another host and a bridge says hello for it ([`HELLO_BRIDGED`]).
+    bridged: Vec<bool>,
     actions: Vec<Subscriber<Svc, [u8], ()>>,
     _services: Services,
     pids: Vec<Option<i32>>,
@@ -385,9 +410,16 @@ impl std::fmt::Debug for WorldLink {
 
 impl WorldLink {
     pub fn create(env: RunEnv, agents: &[AgentRef]) -> Result<Self, BusError> {
+        Self::create_part(env, agents, agents.len())
+    }
+
+    /// [`Self::create`] for `agents`, part of a run of `total` agents whose frames are all
+    /// `total` agents' (a host's share of a multi-host run: its agents open the services as
+    /// agents of the whole run).
+    pub fn create_part(env: RunEnv, agents: &[AgentRef], total: usize) -> Result<Self, BusError> {
         env.install_as_global()?;
         let node = env.node(WORLD_NODE)?;
-        let services = services(&env, &node, agents.len())?;
+        let services = services(&env, &node, total.max(agents.len()))?;
         let frame_cap = initial_frame_capacity(agents.len());
         let frame_pub = frame_publisher(&services.frame, frame_cap)?;
         let tick = services.tick.notifier_builder().create().map_err(ipc("tick notifier"))?;
@@ -408,6 +440,7 @@ impl WorldLink {
             ack,
             wake,
             events: true,
+            bridged: vec![false; agents.len()],
             actions,
             _services: services,
             pids: vec![None; agents.len()],
@@ -451,6 +484,7 @@ impl WorldLink {
                         Some(Ok(Hello { version: frame::PROTOCOL_VERSION, flags })) => {
                             ready[i] = true;
                             paged[i] = flags & HELLO_WAKE_PAGE != 0;
+                            self.bridged[i] = flags & HELLO_BRIDGED != 0;
                         }
                         Some(other) => {
                             let got = match other {
@@ -499,6 +533,18 @@ impl WorldLink {
 
     /// Publish one frame (written once into shared memory) and wake every agent.
     pub fn publish(&mut self, parts: &FrameParts<'_>) -> Result<(), BusError> {
+        // The live agents of the frame answer it (a dead one's flag is off, and it leaves).
+        let live = parts.alive.iter().filter(|&&a| a).count();
+        self.publish_layout(parts, live)
+    }
+
+    /// Publish a frame encoded elsewhere (a host's copy of the world's frame, `docs/hosts.md`),
+    /// to be answered by `live` of this link's agents.
+    pub fn publish_bytes(&mut self, bytes: &[u8], live: usize) -> Result<(), BusError> {
+        self.publish_layout(&Encoded(bytes), live)
+    }
+
+    fn publish_layout(&mut self, parts: &impl FrameLayout, live: usize) -> Result<(), BusError> {
         let len = parts.len();
         if len > self.frame_cap {
             // A frame that outgrew the samples: a publisher of samples twice its size takes
@@ -512,8 +558,6 @@ impl WorldLink {
         }
         let mut sample = self.frame_pub.loan_slice(len).map_err(ipc("loan frame"))?;
         parts.write(sample.payload_mut());
-        // The live agents of the frame answer it (a dead one's flag is off, and it leaves).
-        let live = parts.alive.iter().filter(|&&a| a).count();
         self.wake.begin_frame(u32::try_from(live).unwrap_or(u32::MAX));
         sample.send().map_err(ipc("send frame"))?;
         self.wake.frame_published();
@@ -535,22 +579,69 @@ impl WorldLink {
         got: &mut [bool],
         until: Option<Instant>,
     ) -> Result<Collected, BusError> {
+        let mut spares = std::mem::take(&mut self.spares);
+        let result = self.collect_with(waiting, got, until, |i, payload| {
+            match frame::read_action_into(payload, &mut out[i], &mut spares[i]) {
+                Ok(t) if t == tick => Take::Answer,
+                Ok(_) => Take::Old,
+                Err(_) => {
+                    out[i] = Action::default();
+                    Take::Invalid
+                }
+            }
+        });
+        self.spares = spares;
+        result
+    }
+
+    /// [`Self::collect`] without decoding: each answer's bytes are copied into `out[i]`, as
+    /// the agent sent them (a host passes them on to the world, which decodes and judges them;
+    /// an answer the world would count invalid is passed on too, for the world to count).
+    pub fn collect_bytes(
+        &mut self,
+        tick: u64,
+        waiting: &[bool],
+        out: &mut [Vec<u8>],
+        got: &mut [bool],
+        until: Option<Instant>,
+    ) -> Result<Collected, BusError> {
+        let mut scratch = (Action::default(), Vec::new());
+        self.collect_with(waiting, got, until, |i, payload| {
+            let answer = match frame::read_action_into(payload, &mut scratch.0, &mut scratch.1) {
+                Ok(t) => t == tick,
+                Err(_) => true,
+            };
+            if !answer {
+                return Take::Old;
+            }
+            out[i].clear();
+            out[i].extend_from_slice(payload);
+            Take::Answer
+        })
+    }
+
+    fn collect_with(
+        &mut self,
+        waiting: &[bool],
+        got: &mut [bool],
+        until: Option<Instant>,
+        take: impl FnMut(usize, &[u8]) -> Take,
+    ) -> Result<Collected, BusError> {
         let mut pending = std::mem::take(&mut self.pending);
         pending.clear();
         pending.extend((0..self.agents.len()).filter(|&i| waiting[i]));
         got.iter_mut().for_each(|g| *g = false);
-        let result = self.collect_pending(tick, &mut pending, out, got, until);
+        let result = self.collect_pending(&mut pending, got, until, take);
         self.pending = pending;
         result
     }
 
     fn collect_pending(
         &mut self,
-        tick: u64,
         pending: &mut Vec<usize>,
-        out: &mut [Action],
         got: &mut [bool],
         until: Option<Instant>,
+        mut take: impl FnMut(usize, &[u8]) -> Take,
     ) -> Result<Collected, BusError> {
         let mut done = Collected::default();
         let start = Instant::now();
@@ -559,26 +650,23 @@ impl WorldLink {
             // Read before looking, so that an answer counted after the look ends the wait below.
             let seen = self.wake.answers();
             let before = pending.len();
-            let (actions, spares) = (&self.actions, &mut self.spares);
+            let actions = &self.actions;
             pending.retain(|&i| {
                 loop {
                     match actions[i].receive() {
                         Ok(Some(sample)) if frame::read_hello(sample.payload()).is_some() => {} // a late hello
-                        Ok(Some(sample)) => {
-                            match frame::read_action_into(sample.payload(), &mut out[i], &mut spares[i]) {
-                                Ok(t) if t == tick => {
-                                    got[i] = true;
-                                    return false;
-                                }
-                                Ok(_) => {} // an old tick
-                                Err(_) => {
-                                    done.invalid += 1;
-                                    out[i] = Action::default();
-                                    got[i] = true;
-                                    return false;
-                                }
+                        Ok(Some(sample)) => match take(i, sample.payload()) {
+                            Take::Answer => {
+                                got[i] = true;
+                                return false;
                             }
-                        }
+                            Take::Old => {}
+                            Take::Invalid => {
+                                done.invalid += 1;
+                                got[i] = true;
+                                return false;
+                            }
+                        },
                         Ok(None) | Err(_) => return true,
                     }
                 }
@@ -653,7 +741,13 @@ impl WorldLink {
 
     /// Kill agent `i`'s process for real (SIGKILL, a planned fault), wait until it is gone and
     /// remove its resources. Returns false when no live process was found for it.
+    ///
+    /// An agent on another host ([`HELLO_BRIDGED`]) is killed by its host, before it sees
+    /// another frame (its flag is off from the next frame on): nothing to do here.
     pub fn kill(&self, i: usize) -> Result<bool, BusError> {
+        if self.bridged[i] {
+            return Ok(true);
+        }
         let name = node_name(self.agents[i]);
         let mut pid = None;
         let _ = Node::<Svc>::list(&self.env.config, |state| {
@@ -952,6 +1046,129 @@ impl FrameObserver {
             }
         }
         Ok(self.last_tick)
+    }
+}
+
+/// The world's host's side of an agent that runs on another host (`docs/hosts.md`): its node,
+/// alive exactly as long as the bridge believes the agent is (dropping it is how the world
+/// learns of the agent's death: its node leaves the run), and its action publisher, through
+/// which the bridge passes on the agent's answers as the agent sent them.
+pub struct StandIn {
+    _node: Node<Svc>,
+    action_pub: Publisher<Svc, [u8], ()>,
+    ack: Notifier<Svc>,
+}
+
+impl std::fmt::Debug for StandIn {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StandIn").finish_non_exhaustive()
+    }
+}
+
+impl StandIn {
+    /// Open `me`'s node and action port in the run `env` of `agents` agents, and say hello for
+    /// it: it is woken by `tap`'s page ([`HELLO_WAKE_PAGE`]) and bridged ([`HELLO_BRIDGED`]).
+    pub fn join(env: &RunEnv, me: AgentRef) -> Result<Self, BusError> {
+        let node = env.node(&node_name(me))?;
+        let ack =
+            event(&node, &env.service("ack")?, 1, 1, 1)?.notifier_builder().create().map_err(ipc("ack notifier"))?;
+        let action_pub = action_service(env, &node, me)?
+            .publisher_builder()
+            .initial_max_slice_len(8 * 1024)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(ipc("action publisher"))?;
+        let stand_in = StandIn { _node: node, action_pub, ack };
+        let mut sample = stand_in.action_pub.loan_slice(frame::HELLO_LEN).map_err(ipc("loan hello"))?;
+        frame::write_hello(sample.payload_mut(), frame::PROTOCOL_VERSION, HELLO_WAKE_PAGE | HELLO_BRIDGED);
+        sample.send().map_err(ipc("send hello"))?;
+        stand_in.ack.notify().map_err(ipc("notify ack"))?;
+        Ok(stand_in)
+    }
+
+    /// Pass on an answer, as its agent encoded it, and count it on the wake page.
+    pub fn send_bytes(&mut self, bytes: &[u8], wake: &Wake) -> Result<(), BusError> {
+        let mut sample = self.action_pub.loan_slice(bytes.len()).map_err(ipc("loan action"))?;
+        sample.payload_mut().copy_from_slice(bytes);
+        sample.send().map_err(ipc("send action"))?;
+        wake.answered();
+        if wake.events() {
+            self.ack.notify().map_err(ipc("notify ack"))?;
+        }
+        Ok(())
+    }
+}
+
+/// The frames of a run as the bridge on the world's host reads them, to pass them on to the
+/// other hosts: one subscriber woken by the run's wake page, like an agent.
+pub struct FrameTap {
+    _node: Node<Svc>,
+    sub: Subscriber<Svc, [u8], ()>,
+    wake: Wake,
+    services: Services,
+}
+
+impl std::fmt::Debug for FrameTap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FrameTap").finish_non_exhaustive()
+    }
+}
+
+impl FrameTap {
+    /// Subscribe to the frames of run `env` of `agents` agents, as the node `bridge`.
+    pub fn open(env: &RunEnv, agents: usize) -> Result<Self, BusError> {
+        let node = env.node("bridge")?;
+        let services = services(env, &node, agents)?;
+        let sub = services.frame.subscriber_builder().buffer_size(BUFFER).create().map_err(ipc("bridge subscriber"))?;
+        let wake = Wake::open(&env.wake_path())?;
+        let tap = FrameTap { _node: node, sub, wake, services };
+        Ok(tap)
+    }
+
+    /// Wait until the subscriber is connected to the world's frame publisher (before anyone
+    /// says hello: a frame sent before the connection is lost), at most `timeout`.
+    pub fn connect(&mut self, timeout: Duration) -> Result<(), BusError> {
+        let start = Instant::now();
+        loop {
+            self.sub.update_connections().map_err(ipc("connect bridge subscriber"))?;
+            if self.services.frame.dynamic_config().number_of_publishers() > 0 {
+                return Ok(());
+            }
+            if start.elapsed() >= timeout {
+                return Err(BusError::Startup { timeout, missing: "the world's frame publisher".into() });
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// The run's wake page (the stand-ins count their answers on it).
+    pub fn wake(&self) -> &Wake {
+        &self.wake
+    }
+
+    /// The next frame, or `None` when none came within `timeout` (the caller checks that the
+    /// world is still there). Blocks on the wake page, never spins.
+    pub fn next(&mut self, timeout: Duration) -> Result<Option<Frame>, BusError> {
+        let start = Instant::now();
+        loop {
+            let seen = self.wake.frame_seq();
+            if let Some(sample) = self.sub.receive().map_err(ipc("receive frame"))? {
+                return Ok(Some(Frame { sample }));
+            }
+            let left = timeout.saturating_sub(start.elapsed());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            self.wake.wait_frame(seen, left);
+        }
+    }
+}
+
+impl Frame {
+    /// The frame's bytes, as the world wrote them.
+    pub fn bytes(&self) -> &[u8] {
+        self.sample.payload()
     }
 }
 

@@ -4,6 +4,8 @@
 mod cli;
 mod experiment;
 mod faults;
+#[cfg(feature = "hosts")]
+mod hosts;
 mod methods;
 mod protocol;
 mod runtime;

@@ -1,0 +1,301 @@
+//! `chapar-host bridge`: the world's host's end of a multi-host run (`docs/hosts.md`), started
+//! by `chapar run --hosts` beside the local agents. It asks every host to start its share of the
+//! agents, then stands in for those agents on the world's iceoryx2 bus: one [`StandIn`] per
+//! remote agent says its hello and passes on its answers, and the bridge passes every frame, as
+//! the world wrote it, to the hosts over zenoh. The world-server does not know the difference
+//! except that a bridged agent is killed by its host, not by the world.
+//!
+//! Deaths: a host reports the agents it saw die; the bridge then drops their stand-ins, and the
+//! world, which sees their nodes leave the run, fails them as it fails a local agent. A host
+//! that disappears (its process killed: its socket closes; its link cut: its lease runs out)
+//! loses its serving token, and all its stand-ins are dropped at once.
+
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, anyhow};
+use zenoh::Wait;
+use zenoh::sample::SampleKind;
+
+use chapar_bus::frame::FrameView;
+use chapar_bus::hosts::Hosts;
+use chapar_bus::link::WORLD_CHECK;
+use chapar_bus::{Behaviour, FrameTap, RunEnv, StandIn};
+use chapar_core::scenario::{AgentRef, Color, Method, Role, Scenario};
+
+use crate::net::{self, Links};
+use crate::wire::{self, HostAnswers, Placed, StartRun, Started};
+
+#[derive(Debug, Clone)]
+pub struct BridgeArgs {
+    pub run: String,
+    pub scenario: PathBuf,
+    pub method: Method,
+    pub seed: u64,
+    pub ticks: Option<u64>,
+    pub hosts: PathBuf,
+    pub hooks: Vec<(AgentRef, Behaviour)>,
+    pub floor: bool,
+    pub reply_deadline: Duration,
+    pub startup_timeout: Duration,
+}
+
+/// What wakes the bridge's main thread.
+enum Event {
+    /// A host's answers to a frame (the host's name, the message).
+    Answers(String, Vec<u8>),
+    /// A host's serving token went away.
+    HostLost(String),
+    /// The first frame has been passed on: the run has started.
+    FirstFrame,
+    /// The last frame has been passed on.
+    FramesOver,
+    /// Passing frames on failed (the world is gone, or zenoh).
+    FramesFailed(String),
+}
+
+pub fn bridge(args: &BridgeArgs) -> anyhow::Result<()> {
+    let hosts = Hosts::load(&args.hosts).map_err(|e| anyhow!("{e}"))?;
+    let sc = Scenario::load(&args.scenario).map_err(|e| anyhow!("{e}"))?.with_overrides(Some(args.seed), args.ticks);
+    let scenario_toml = std::fs::read_to_string(&args.scenario).with_context(|| args.scenario.display().to_string())?;
+    let agents = sc.agent_list(args.method);
+    let place = hosts.place(&agents).map_err(|e| anyhow!("{}: {e}", args.hosts.display()))?;
+    let env = RunEnv::new(&args.run).map_err(|e| anyhow!("{e}"))?;
+
+    let links = Links { listen: Vec::new(), connect: hosts.hosts.iter().map(|h| h.endpoint.clone()).collect() };
+    let session = net::open(&links, Some(&hosts.credentials), net::LEASE)?;
+    let z = |e: zenoh::Error| anyhow!("zenoh: {e}");
+    let (tx, rx) = mpsc::channel::<Event>();
+
+    // Every host's serving token: its loss is the loss of the host.
+    let lost = tx.clone();
+    let _host_watch = session
+        .liveliness()
+        .declare_subscriber(wire::serving_tokens(&args.run))
+        .callback(move |s| {
+            if s.kind() == SampleKind::Delete {
+                let _ = lost.send(Event::HostLost(wire::last_chunk(s.key_expr().as_str()).to_string()));
+            }
+        })
+        .wait()
+        .map_err(z)?;
+    let heard = tx.clone();
+    let _answers = session
+        .declare_subscriber(wire::all_answers(&args.run))
+        .callback(move |s| {
+            let host = wire::last_chunk(s.key_expr().as_str()).to_string();
+            let _ = heard.send(Event::Answers(host, s.payload().to_bytes().into_owned()));
+        })
+        .wait()
+        .map_err(z)?;
+    let _world = session.liveliness().declare_token(wire::world_token(&args.run)).wait().map_err(z)?;
+
+    // The frames: a thread of their own, woken by the world's wake page like an agent.
+    let (connected_tx, connected_rx) = mpsc::channel::<Result<(), String>>();
+    let frames = {
+        let (env, session, run, tx) = (env.clone(), session.clone(), args.run.clone(), tx.clone());
+        let n = agents.len();
+        std::thread::spawn(move || {
+            let outcome = pass_frames(&env, n, &session, &run, &connected_tx, &tx);
+            let _ = tx.send(match outcome {
+                Ok(()) => Event::FramesOver,
+                Err(e) => Event::FramesFailed(format!("{e:#}")),
+            });
+        })
+    };
+    connected_rx.recv().map_err(|_| anyhow!("the frame thread ended"))?.map_err(|e| anyhow!(e))?;
+
+    // Every host is asked at once, then each reply awaited.
+    let mut asked = Vec::new();
+    for (k, h) in hosts.hosts.iter().enumerate() {
+        let mine: Vec<Placed> = (0..agents.len())
+            .filter(|&i| place[i] == Some(k))
+            .map(|i| {
+                let a = agents[i];
+                let behaviour = if args.floor {
+                    Behaviour::Floor
+                } else {
+                    args.hooks.iter().find(|(who, _)| *who == a).map_or(Behaviour::Controller, |x| x.1)
+                };
+                Placed {
+                    index: i as u32,
+                    agent: a.to_string(),
+                    color: (a.role == Role::Worker)
+                        .then(|| if sc.initial_color(a.id) == Color::Green { "green" } else { "black" }.to_string()),
+                    behaviour: behaviour.to_string(),
+                }
+            })
+            .collect();
+        if mine.is_empty() {
+            continue;
+        }
+        let request = StartRun {
+            run: args.run.clone(),
+            scenario_toml: scenario_toml.clone(),
+            method: args.method.name().to_string(),
+            seed: args.seed,
+            agents_total: agents.len() as u32,
+            agents: mine,
+            reply_deadline_ms: args.reply_deadline.as_millis() as u64,
+            startup_timeout_ms: args.startup_timeout.as_millis() as u64,
+        };
+        let replies = session
+            .get(wire::start_key(&h.name))
+            .payload(wire::encode(&request))
+            .timeout(args.startup_timeout + Duration::from_secs(10))
+            .wait()
+            .map_err(z)?;
+        asked.push((k, replies));
+    }
+    let mut serving = vec![false; hosts.hosts.len()];
+    let mut never_joined = Vec::new();
+    for (k, replies) in asked {
+        let name = &hosts.hosts[k].name;
+        let reply = replies.recv().map_err(|_| {
+            anyhow!(
+                "host {name} ({}) did not answer: is its chapar-host serve running, with the same credentials?",
+                hosts.hosts[k].endpoint
+            )
+        })?;
+        let sample = reply.result().map_err(|e| anyhow!("host {name}: {:?}", e.payload().to_bytes()))?;
+        match wire::decode::<Started>(&sample.payload().to_bytes()) {
+            Ok(Started::Ready { never_joined: never }) => {
+                serving[k] = true;
+                never_joined.extend(never.into_iter().map(|i| i as usize));
+            }
+            Ok(Started::Refused { reason }) => return Err(anyhow!("host {name} refused the run: {reason}")),
+            Err(e) => return Err(anyhow!("host {name} answered with something else: {e}")),
+        }
+    }
+
+    // The stand-ins say hello: the world starts once every agent, here or there, has.
+    let wake = chapar_bus::wake::Wake::open(&env.wake_path()).map_err(|e| anyhow!("{e}"))?;
+    let mut stand_ins: Vec<Option<StandIn>> = Vec::with_capacity(agents.len());
+    for (i, &a) in agents.iter().enumerate() {
+        stand_ins.push(match place[i] {
+            Some(_) => Some(StandIn::join(&env, a).map_err(|e| anyhow!("{a}: {e}"))?),
+            None => None,
+        });
+    }
+    // Agents that died before they joined their host: their stand-ins said hello (the world
+    // starts when every agent has), and leave once the first frame is out, which is how the
+    // world learns they never came (it fails them at tick 0).
+    let mut never_joined = Some(never_joined);
+    let host_of = |name: &str| hosts.hosts.iter().position(|h| h.name == name);
+    let mut done = serving.iter().map(|s| !s).collect::<Vec<bool>>();
+    let mut frames_over: Option<Instant> = None;
+    loop {
+        if frames_over.is_some_and(|t| done.iter().all(|&d| d) || t.elapsed() > Duration::from_secs(3)) {
+            break;
+        }
+        let event = match rx.recv_timeout(WORLD_CHECK) {
+            Ok(e) => e,
+            Err(mpsc::RecvTimeoutError::Timeout) => {
+                if chapar_bus::process::parent_gone() {
+                    return Err(anyhow!("chapar is gone"));
+                }
+                continue;
+            }
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        };
+        match event {
+            Event::Answers(host, bytes) => {
+                let Some(k) = host_of(&host) else { continue };
+                let msg = match wire::decode::<HostAnswers>(&bytes) {
+                    Ok(m) => m,
+                    Err(e) => {
+                        tracing::warn!(host, "answers that are not: {e}");
+                        continue;
+                    }
+                };
+                // Only the host's own agents: a host cannot answer for another's.
+                let own = |i: u32| place.get(i as usize).copied().flatten() == Some(k);
+                for &i in msg.dead.iter().filter(|&&i| own(i)) {
+                    tracing::warn!(agent = %agents[i as usize], host, "died on its host");
+                    stand_ins[i as usize] = None;
+                }
+                for (i, action) in msg.actions.iter().filter(|(i, _)| own(*i)) {
+                    if let Some(s) = stand_ins[*i as usize].as_mut() {
+                        s.send_bytes(action, &wake).map_err(|e| anyhow!("{e}"))?;
+                    }
+                }
+                if msg.over {
+                    done[k] = true;
+                }
+            }
+            Event::HostLost(host) => {
+                let Some(k) = host_of(&host) else { continue };
+                let n = (0..agents.len()).filter(|&i| place[i] == Some(k) && stand_ins[i].is_some()).count();
+                tracing::warn!(host, agents = n, "host lost: its agents fail");
+                for i in 0..agents.len() {
+                    if place[i] == Some(k) {
+                        stand_ins[i] = None;
+                    }
+                }
+                done[k] = true;
+            }
+            Event::FirstFrame => {
+                for i in never_joined.take().unwrap_or_default() {
+                    if let Some(s) = stand_ins.get_mut(i) {
+                        *s = None;
+                    }
+                }
+            }
+            Event::FramesOver => frames_over = Some(Instant::now()),
+            Event::FramesFailed(e) => return Err(anyhow!("passing frames on: {e}")),
+        }
+    }
+    drop(stand_ins);
+    let _ = frames.join();
+    Ok(())
+}
+
+/// Pass every frame of the run on to the hosts, until the last one.
+fn pass_frames(
+    env: &RunEnv,
+    agents: usize,
+    session: &zenoh::Session,
+    run: &str,
+    connected: &mpsc::Sender<Result<(), String>>,
+    events: &mpsc::Sender<Event>,
+) -> anyhow::Result<()> {
+    let mut first = true;
+    let opened = FrameTap::open(env, agents).and_then(|mut tap| tap.connect(Duration::from_secs(10)).map(|()| tap));
+    let mut tap = match opened {
+        Ok(tap) => {
+            let _ = connected.send(Ok(()));
+            tap
+        }
+        Err(e) => {
+            let _ = connected.send(Err(e.to_string()));
+            return Err(e.into());
+        }
+    };
+    let publisher = session
+        .declare_publisher(wire::frame_key(run))
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .express(true)
+        .wait()
+        .map_err(|e| anyhow!("zenoh: {e}"))?;
+    loop {
+        match tap.next(WORLD_CHECK)? {
+            Some(frame) => {
+                let over = FrameView::parse(frame.bytes()).is_ok_and(|v| v.over);
+                publisher.put(frame.bytes().to_vec()).wait().map_err(|e| anyhow!("zenoh: {e}"))?;
+                if std::mem::take(&mut first) {
+                    let _ = events.send(Event::FirstFrame);
+                }
+                if over {
+                    return Ok(());
+                }
+            }
+            None => {
+                let world_gone = chapar_bus::process::world_pid().is_some_and(chapar_bus::process::pid_ended);
+                if world_gone || chapar_bus::process::parent_gone() {
+                    return Err(anyhow!("the world is gone"));
+                }
+            }
+        }
+    }
+}

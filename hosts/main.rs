@@ -1,0 +1,204 @@
+//! `chapar-host`: chapar across machines, over zenoh (`docs/hosts.md`).
+//!
+//! - `chapar-host serve --name NAME --listen tcp/ADDRESS:PORT --credentials FILE`: on every
+//!   machine that lends agents.
+//! - `chapar-host credentials FILE`: write a fresh credentials file (copy it to every machine).
+//! - `chapar-host bridge ...`: started by `chapar run --hosts` on the world's machine.
+//! - `chapar-host probe ...`: what a session sees of a run (the tests' stranger).
+
+mod bridge;
+mod net;
+mod serve;
+mod wire;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{Parser, Subcommand};
+
+use chapar_bus::Behaviour;
+use chapar_core::scenario::{AgentRef, Method};
+
+#[derive(Debug, Parser)]
+#[command(name = "chapar-host", about = "chapar across machines: agents on other hosts over zenoh")]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Lend this machine's processes to runs: listen for a launcher and serve its runs.
+    Serve {
+        /// This host's name in hosts files (1-32 characters a-z, 0-9, -).
+        #[arg(long)]
+        name: String,
+        /// The zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447.
+        #[arg(long)]
+        listen: String,
+        /// The credentials file (`user:password` lines; `chapar-host credentials`).
+        #[arg(long)]
+        credentials: PathBuf,
+        /// Serve one run, then exit.
+        #[arg(long)]
+        once: bool,
+    },
+    /// Write a fresh credentials file (it must not exist yet; mode 0600).
+    Credentials { file: PathBuf },
+    /// The world's machine's end of a run (started by `chapar run --hosts`).
+    #[command(hide = true)]
+    Bridge {
+        #[arg(long)]
+        run: String,
+        #[arg(long)]
+        scenario: PathBuf,
+        #[arg(long, value_parser = |s: &str| s.parse::<Method>())]
+        method: Method,
+        #[arg(long)]
+        seed: u64,
+        #[arg(long)]
+        ticks: Option<u64>,
+        #[arg(long)]
+        hosts: PathBuf,
+        #[arg(long = "hook", value_parser = parse_hook)]
+        hooks: Vec<(AgentRef, Behaviour)>,
+        #[arg(long)]
+        floor: bool,
+        #[arg(long, default_value_t = 10_000)]
+        reply_deadline_ms: u64,
+        #[arg(long, default_value_t = 60.0)]
+        startup_timeout_s: f64,
+    },
+    /// Join the zenoh network at an endpoint and report what this session can see and do of a
+    /// run, as one JSON line: `{"peers":N,"frames":N,"hosts_seen":N,"starts_answered":N}`.
+    /// Without credentials it tries as a stranger would: read the frames, forge answers, ask a
+    /// host to start a run.
+    #[command(hide = true)]
+    Probe {
+        #[arg(long)]
+        connect: String,
+        #[arg(long)]
+        run: String,
+        /// The host to forge answers for and to ask for a run.
+        #[arg(long)]
+        host: String,
+        #[arg(long)]
+        credentials: Option<PathBuf>,
+        #[arg(long, default_value_t = 2.0)]
+        seconds: f64,
+    },
+}
+
+fn parse_hook(s: &str) -> Result<(AgentRef, Behaviour), String> {
+    let (who, what) = s.split_once('=').ok_or_else(|| format!("`{s}`: AGENT=BEHAVIOUR"))?;
+    Ok((who.parse()?, what.parse()?))
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("CHAPAR_LOG")
+                .unwrap_or_else(|_| "warn,zenoh::net::routing::hat::peer=error".into()),
+        )
+        .init();
+    let outcome = match cli.command {
+        Cmd::Serve { name, listen, credentials, once } => {
+            if let Err(e) = std::fs::metadata(&credentials) {
+                eprintln!("chapar-host: error: --credentials {}: {e}", credentials.display());
+                return ExitCode::from(2);
+            }
+            serve::serve(&serve::ServeArgs { name, listen, credentials, once, lease: net::LEASE })
+        }
+        Cmd::Credentials { file } => net::write_credentials(&file).map(|()| println!("wrote {}", file.display())),
+        Cmd::Bridge {
+            run,
+            scenario,
+            method,
+            seed,
+            ticks,
+            hosts,
+            hooks,
+            floor,
+            reply_deadline_ms,
+            startup_timeout_s,
+        } => {
+            chapar_bus::process::die_with_parent();
+            bridge::bridge(&bridge::BridgeArgs {
+                run,
+                scenario,
+                method,
+                seed,
+                ticks,
+                hosts,
+                hooks,
+                floor,
+                reply_deadline: Duration::from_millis(reply_deadline_ms),
+                startup_timeout: Duration::from_secs_f64(startup_timeout_s.clamp(0.1, 3600.0)),
+            })
+        }
+        Cmd::Probe { connect, run, host, credentials, seconds } => {
+            probe(&connect, &run, &host, credentials.as_deref(), Duration::from_secs_f64(seconds.clamp(0.1, 60.0)))
+        }
+    };
+    match outcome {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("chapar-host: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// See [`Cmd::Probe`].
+fn probe(
+    connect: &str,
+    run: &str,
+    host: &str,
+    credentials: Option<&std::path::Path>,
+    seconds: Duration,
+) -> anyhow::Result<()> {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use zenoh::Wait;
+    let links = net::Links { listen: Vec::new(), connect: vec![connect.to_string()] };
+    let session = net::open(&links, credentials, net::LEASE)?;
+    let frames = Arc::new(AtomicUsize::new(0));
+    let seen = Arc::clone(&frames);
+    let _sub = session
+        .declare_subscriber(wire::frame_key(run))
+        .callback(move |_| {
+            seen.fetch_add(1, Ordering::SeqCst);
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let start = std::time::Instant::now();
+    let mut starts_answered = 0;
+    let mut hosts_seen = 0;
+    while start.elapsed() < seconds {
+        // Forged answers for the host's agents (tick 0..) and a request to start a run.
+        if credentials.is_none() {
+            let forged = wire::HostAnswers { tick: 0, over: false, actions: vec![(0, vec![0; 56])], dead: vec![0] };
+            let _ = session.put(wire::answers_key(run, host), wire::encode(&forged)).wait();
+        }
+        if let Ok(replies) = session.liveliness().get(wire::host_token(host)).timeout(Duration::from_millis(100)).wait()
+        {
+            hosts_seen += replies.iter().filter(|r| r.result().is_ok()).count();
+        }
+        if credentials.is_none()
+            && let Ok(replies) =
+                session.get(wire::start_key(host)).payload(vec![1u8, 2, 3]).timeout(Duration::from_millis(100)).wait()
+        {
+            starts_answered += replies.iter().count();
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    println!(
+        "{{\"peers\":{},\"frames\":{},\"hosts_seen\":{hosts_seen},\"starts_answered\":{starts_answered}}}",
+        net::peers(&session),
+        frames.load(Ordering::SeqCst)
+    );
+    Ok(())
+}

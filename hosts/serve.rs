@@ -1,0 +1,388 @@
+//! `chapar-host serve`: a machine that lends agents to runs (`docs/hosts.md`). It listens on a
+//! zenoh endpoint (authenticated), and for each run it is asked to join: starts its share of the
+//! agents as processes of its own, in an iceoryx2 run of its own (its own root and prefix: no
+//! shared memory crosses hosts), then for every frame of the world publishes it locally as the
+//! world wrote it, collects its agents' answers and sends them back, and reports its agents'
+//! deaths. An agent the world has failed is killed before it sees another frame (so
+//! `--kill worker:3@400` of a remote agent kills it for real, on its host). When the world's
+//! bridge goes, the run is stopped: agents killed, the run's files removed. One run at a time.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, anyhow};
+use zenoh::Wait;
+use zenoh::sample::SampleKind;
+
+use chapar_bus::frame::{BYE_TICK, FrameView};
+use chapar_bus::{Behaviour, RunEnv, WorldLink};
+use chapar_core::scenario::{AgentRef, Color, Method, Role, Scenario};
+
+use crate::net::{self, Links};
+use crate::wire::{self, HostAnswers, StartRun, Started};
+
+/// How long the host waits for a frame before it looks whether the world is still there.
+const FRAME_CHECK: Duration = Duration::from_millis(200);
+
+#[derive(Debug, Clone)]
+pub struct ServeArgs {
+    pub name: String,
+    pub listen: String,
+    pub credentials: PathBuf,
+    /// Serve one run, then exit.
+    pub once: bool,
+    pub lease: Duration,
+}
+
+/// The prefix of this host's local run ids: `h` and 8 hex digits of its name, so that two
+/// hosts on one machine (the tests) never share a run's files, and a host can remove what an
+/// earlier life of itself left behind.
+fn local_prefix(name: &str) -> String {
+    // FNV-1a of the name: stable across builds.
+    let h = name.bytes().fold(0x811c_9dc5u32, |h, b| (h ^ u32::from(b)).wrapping_mul(0x0100_0193));
+    format!("h{h:08x}")
+}
+
+fn local_run_id(name: &str) -> String {
+    static COUNTER: AtomicU32 = AtomicU32::new(0);
+    format!("{}{:x}{:x}", local_prefix(name), std::process::id() & 0xffff, COUNTER.fetch_add(1, Ordering::Relaxed))
+}
+
+/// Remove every run's files an earlier `chapar-host serve` of this name left (killed mid-run).
+fn wipe_earlier(name: &str) -> usize {
+    let prefix = local_prefix(name);
+    let mut ids: Vec<String> = std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str().and_then(|n| n.strip_prefix("chapar-")).map(str::to_string))
+        .filter(|id| id.starts_with(&prefix))
+        .collect();
+    ids.dedup();
+    ids.iter().map(|id| RunEnv::wipe(id)).sum()
+}
+
+pub fn serve(args: &ServeArgs) -> anyhow::Result<()> {
+    if !chapar_bus::hosts::valid_name(&args.name) {
+        return Err(anyhow!("--name `{}`: use 1-32 characters a-z, 0-9, -", args.name));
+    }
+    let wiped = wipe_earlier(&args.name);
+    if wiped > 0 {
+        tracing::warn!(files = wiped, "removed what an earlier life of this host left behind");
+    }
+    let links = Links { listen: vec![args.listen.clone()], connect: Vec::new() };
+    let session = net::open(&links, Some(&args.credentials), args.lease)?;
+    let _alive = session
+        .liveliness()
+        .declare_token(wire::host_token(&args.name))
+        .wait()
+        .map_err(|e| anyhow!("liveliness token: {e}"))?;
+    let queries =
+        session.declare_queryable(wire::start_key(&args.name)).wait().map_err(|e| anyhow!("queryable: {e}"))?;
+    // Ready: the launcher (or a test) may connect now.
+    println!("listening {} as {}", args.listen, args.name);
+    loop {
+        let query = match queries.recv_timeout(FRAME_CHECK) {
+            Ok(Some(q)) => q,
+            Ok(None) => {
+                if chapar_bus::process::parent_gone() {
+                    return Ok(());
+                }
+                continue;
+            }
+            Err(e) => return Err(anyhow!("queryable closed: {e}")),
+        };
+        let request = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
+        let request = match wire::decode::<StartRun>(&request) {
+            Ok(r) => r,
+            Err(e) => {
+                tracing::warn!("a start request that is not one: {e}");
+                let refused = Started::Refused { reason: format!("not a start request: {e}") };
+                let _ = query.reply(query.key_expr().clone(), wire::encode(&refused)).wait();
+                continue;
+            }
+        };
+        let run = request.run.clone();
+        match HostRun::start(args, &session, &request) {
+            Ok((mut host_run, never_joined)) => {
+                let ready = Started::Ready { never_joined };
+                query
+                    .reply(query.key_expr().clone(), wire::encode(&ready))
+                    .wait()
+                    .map_err(|e| anyhow!("reply: {e}"))?;
+                drop(query);
+                println!("serving {run}: {} agents", host_run.index.len());
+                let outcome = host_run.follow();
+                host_run.stop();
+                match outcome {
+                    Ok(()) => tracing::info!(run, "run over"),
+                    Err(e) => tracing::warn!(run, "run stopped: {e}"),
+                }
+            }
+            Err(e) => {
+                tracing::warn!(run, "refused: {e:#}");
+                let refused = Started::Refused { reason: format!("{e:#}") };
+                let _ = query.reply(query.key_expr().clone(), wire::encode(&refused)).wait();
+            }
+        }
+        if args.once {
+            return Ok(());
+        }
+    }
+}
+
+/// One run as a host serves it.
+struct HostRun {
+    env: RunEnv,
+    run: String,
+    link: WorldLink,
+    /// The global index of each local agent.
+    index: Vec<usize>,
+    children: Vec<Child>,
+    session: zenoh::Session,
+    frames: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    answers: zenoh::pubsub::Publisher<'static>,
+    _serving: zenoh::liveliness::LivelinessToken,
+    _world_watch: zenoh::pubsub::Subscriber<()>,
+    world_gone: Arc<AtomicBool>,
+}
+
+fn sibling(name: &str) -> anyhow::Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot locate chapar-host")?;
+    let path = exe.parent().map(|d| d.join(name)).ok_or_else(|| anyhow!("chapar-host has no directory"))?;
+    if !path.exists() {
+        return Err(anyhow!("{} not found next to chapar-host", path.display()));
+    }
+    Ok(path)
+}
+
+impl HostRun {
+    /// Start the run's agents on this host and wait until they have joined; the indices of
+    /// those that died before joining are returned with it.
+    fn start(args: &ServeArgs, session: &zenoh::Session, req: &StartRun) -> anyhow::Result<(HostRun, Vec<u32>)> {
+        RunEnv::new(&req.run).map_err(|e| anyhow!("run id: {e}"))?;
+        let method: Method = req.method.parse().map_err(|e| anyhow!("method: {e}"))?;
+        let mut agents = Vec::with_capacity(req.agents.len());
+        for p in &req.agents {
+            let a: AgentRef = p.agent.parse().map_err(|e| anyhow!("agent `{}`: {e}", p.agent))?;
+            let b: Behaviour = p.behaviour.parse().map_err(|e| anyhow!("{a}'s behaviour: {e}"))?;
+            if p.index >= req.agents_total {
+                return Err(anyhow!("{a}: index {} is not below the {} agents of the run", p.index, req.agents_total));
+            }
+            let color = match p.color.as_deref() {
+                None => None,
+                Some("green") => Some(Color::Green),
+                Some("black") => Some(Color::Black),
+                Some(other) => return Err(anyhow!("{a}: colour `{other}`")),
+            };
+            agents.push((a, p.index as usize, color, b));
+        }
+        let local = local_run_id(&args.name);
+        let env = RunEnv::new(&local).map_err(|e| anyhow!("{e}"))?;
+        RunEnv::wipe(&local);
+        let env = RunEnv::new(env.run_id()).map_err(|e| anyhow!("{e}"))?; // its root again
+        let scenario_path = RunEnv::root_of(&local).join("scenario.toml");
+        std::fs::write(&scenario_path, &req.scenario_toml).with_context(|| format!("{}", scenario_path.display()))?;
+        let sc = Scenario::load(&scenario_path).map_err(|e| anyhow!("the scenario: {e}"))?;
+        for (a, ..) in &agents {
+            if !sc.has_agent(*a) || !sc.agent_list(method).contains(a) {
+                return Err(anyhow!("the scenario has no {a} for method {}", method.name()));
+            }
+        }
+        let refs: Vec<AgentRef> = agents.iter().map(|x| x.0).collect();
+        let mut link =
+            WorldLink::create_part(env.clone(), &refs, req.agents_total as usize).map_err(|e| anyhow!("{e}"))?;
+        link.set_reply_deadline(Duration::from_millis(req.reply_deadline_ms / 2));
+        let mut children = Vec::with_capacity(agents.len());
+        let spawned = spawn_agents(&local, req, &scenario_path, &agents, &mut children, &mut link);
+        if let Err(e) = spawned {
+            kill_all(&mut children);
+            RunEnv::wipe(&local);
+            return Err(e);
+        }
+        let timeout = Duration::from_millis(req.startup_timeout_ms.max(100));
+        let never = match link.wait_for_agents(timeout, &Vec::new) {
+            Ok(never) => never,
+            Err(e) => {
+                kill_all(&mut children);
+                drop(link);
+                RunEnv::wipe(&local);
+                return Err(anyhow!("{e}"));
+            }
+        };
+        let world_gone = Arc::new(AtomicBool::new(false));
+        let gone = Arc::clone(&world_gone);
+        let z = |e: zenoh::Error| anyhow!("zenoh: {e}");
+        let world_watch = session
+            .liveliness()
+            .declare_subscriber(wire::world_token(&req.run))
+            .history(true)
+            .callback(move |s| {
+                if s.kind() == SampleKind::Delete {
+                    gone.store(true, Ordering::SeqCst);
+                }
+            })
+            .wait()
+            .map_err(z)?;
+        let frames = session.declare_subscriber(wire::frame_key(&req.run)).wait().map_err(z)?;
+        let answers = session
+            .declare_publisher(wire::answers_key(&req.run, &args.name))
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .express(true)
+            .wait()
+            .map_err(z)?;
+        let serving =
+            session.liveliness().declare_token(wire::serving_token(&req.run, &args.name)).wait().map_err(z)?;
+        let index: Vec<usize> = agents.iter().map(|x| x.1).collect();
+        let never_joined = never.iter().map(|&k| index[k] as u32).collect();
+        let host_run = HostRun {
+            env,
+            run: req.run.clone(),
+            link,
+            index,
+            children,
+            session: session.clone(),
+            frames,
+            answers,
+            _serving: serving,
+            _world_watch: world_watch,
+            world_gone,
+        };
+        Ok((host_run, never_joined))
+    }
+
+    /// Follow the world's frames until the last one has been answered (or the world is gone).
+    fn follow(&mut self) -> anyhow::Result<()> {
+        let n = self.index.len();
+        let mut was_alive = vec![true; n];
+        let mut alive = vec![false; n];
+        let mut out: Vec<Vec<u8>> = vec![Vec::new(); n];
+        let mut got = vec![false; n];
+        loop {
+            if self.world_gone.load(Ordering::SeqCst) {
+                return Err(anyhow!("the world is gone"));
+            }
+            let sample = match self.frames.recv_timeout(FRAME_CHECK) {
+                Ok(Some(s)) => s,
+                Ok(None) => {
+                    // A world whose link is cut is noticed by its token's lease (`world_gone`).
+                    if chapar_bus::process::parent_gone() {
+                        return Err(anyhow!("our parent is gone"));
+                    }
+                    continue;
+                }
+                Err(e) => return Err(anyhow!("frames: {e}")),
+            };
+            let bytes = sample.payload().to_bytes();
+            let view = match FrameView::parse(&bytes) {
+                Ok(v) => v,
+                Err(e) => {
+                    tracing::warn!("a frame that is not one: {e}");
+                    continue;
+                }
+            };
+            for (k, &g) in self.index.iter().enumerate() {
+                alive[k] = view.alive(g).unwrap_or(false);
+                // The world failed it (a planned kill, a hang): it dies before this frame.
+                if was_alive[k] && !alive[k] {
+                    match self.link.kill(k) {
+                        Ok(_) => {}
+                        Err(e) => tracing::warn!("killing a failed agent: {e}"),
+                    }
+                }
+                was_alive[k] = alive[k];
+            }
+            let live = alive.iter().filter(|&&a| a).count();
+            self.link.publish_bytes(&bytes, live).map_err(|e| anyhow!("{e}"))?;
+            let tick = if view.over { BYE_TICK } else { view.tick };
+            let answers =
+                self.link.collect_bytes(tick, &alive, &mut out, &mut got, None).map_err(|e| anyhow!("{e}"))?;
+            let mut msg = HostAnswers { tick: view.tick, over: view.over, actions: Vec::new(), dead: Vec::new() };
+            for k in 0..n {
+                if got[k] {
+                    msg.actions.push((self.index[k] as u32, std::mem::take(&mut out[k])));
+                }
+            }
+            for &k in &answers.dead {
+                msg.dead.push(self.index[k] as u32);
+                was_alive[k] = false;
+            }
+            self.answers.put(wire::encode(&msg)).wait().map_err(|e| anyhow!("answers: {e}"))?;
+            if view.over {
+                return Ok(());
+            }
+        }
+    }
+
+    /// End the run on this host: its agents gone, its files removed.
+    fn stop(mut self) {
+        let grace = Instant::now();
+        while grace.elapsed() < Duration::from_secs(2)
+            && self.children.iter_mut().any(|c| matches!(c.try_wait(), Ok(None)))
+        {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        kill_all(&mut self.children);
+        let run_id = self.env.run_id().to_string();
+        drop(self.link);
+        RunEnv::wipe(&run_id);
+        let _ = self.session;
+        tracing::debug!(run = self.run, "stopped");
+    }
+}
+
+fn spawn_agents(
+    local: &str,
+    req: &StartRun,
+    scenario_path: &Path,
+    agents: &[(AgentRef, usize, Option<Color>, Behaviour)],
+    children: &mut Vec<Child>,
+    link: &mut WorldLink,
+) -> anyhow::Result<()> {
+    let robot = sibling("robot-agent")?;
+    let station = sibling("chapar-station")?;
+    let me_pid = std::process::id().to_string();
+    let seed = req.seed.to_string();
+    for &(a, index, color, behaviour) in agents {
+        let mut c = match a.role {
+            Role::Worker | Role::Courier => {
+                let mut c = Command::new(&robot);
+                c.args(["--role", a.role.name()]);
+                c
+            }
+            Role::Station => Command::new(&station),
+        };
+        c.args(["--id", &a.id.to_string(), "--method", &req.method, "--seed", &seed, "--run", local])
+            .arg("--scenario")
+            .arg(scenario_path)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .env("CHAPAR_PARENT_PID", &me_pid)
+            .env("CHAPAR_WORLD_PID", &me_pid);
+        std::os::unix::process::CommandExt::process_group(&mut c, 0);
+        if behaviour != Behaviour::Controller {
+            c.args(["--behaviour", &behaviour.to_string()]);
+        }
+        let me = chapar_bus::agent::Me { agent: a, index, agents: req.agents_total as usize, run: local.into(), color };
+        c.envs(me.to_env());
+        let child = c.spawn().with_context(|| format!("cannot start {a}"))?;
+        link.set_pid(&chapar_bus::link::node_name(a), child.id() as i32);
+        children.push(child);
+    }
+    Ok(())
+}
+
+fn kill_all(children: &mut [Child]) {
+    for c in children.iter_mut() {
+        if matches!(c.try_wait(), Ok(None)) {
+            let _ = c.kill();
+        }
+    }
+    for c in children.iter_mut() {
+        let _ = c.wait();
+    }
+}

@@ -1,0 +1,304 @@
+//! Agents on another host (`docs/hosts.md`): a `chapar-host serve` process with an iceoryx2
+//! run of its own (its own root and prefix: no shared memory crosses), joined to the world's
+//! machine only by zenoh over TCP on 127.0.0.1. Serialized (see `util::serial`).
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdout, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+use crate::util::{chapar, kill9, leftovers, output, processes_with, repo, run_id, serial, stderr, stdout, wait_for};
+
+/// A binary built beside `chapar`.
+fn sibling(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_BIN_EXE_chapar")).with_file_name(name)
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).map(|a| a.port()).expect("a free port")
+}
+
+/// A host: `chapar-host serve` on a port of 127.0.0.1, with the credentials of `dir`.
+struct HostProcess {
+    child: Child,
+    lines: std::sync::mpsc::Receiver<String>,
+    endpoint: String,
+}
+
+impl HostProcess {
+    fn start(dir: &Path, name: &str) -> HostProcess {
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        let mut child = Command::new(sibling("chapar-host"))
+            .args(["serve", "--name", name, "--listen", &endpoint, "--credentials"])
+            .arg(dir.join("run.secret"))
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("chapar-host starts");
+        let out: ChildStdout = child.stdout.take().expect("stdout");
+        let (tx, lines) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(out).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        let host = HostProcess { child, lines, endpoint };
+        let first = host.lines.recv_timeout(Duration::from_secs(20)).expect("the host says it listens");
+        assert!(first.starts_with("listening"), "{first}");
+        host
+    }
+
+    /// Lines the host printed since the last call.
+    fn said(&self) -> Vec<String> {
+        self.lines.try_iter().collect()
+    }
+
+    fn pid(&self) -> i32 {
+        self.child.id() as i32
+    }
+}
+
+impl Drop for HostProcess {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A directory with fresh credentials and a hosts file naming `hosts` (name, endpoint).
+fn hosts_dir(hosts: &[(&str, &str)]) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let made = output(Command::new(sibling("chapar-host")).arg("credentials").arg(dir.path().join("run.secret")));
+    assert!(made.status.success(), "{}", stderr(&made));
+    write_hosts(dir.path(), hosts);
+    dir
+}
+
+fn write_hosts(dir: &Path, hosts: &[(&str, &str)]) {
+    let mut text = "credentials = \"run.secret\"\nplacement = \"round-robin\"\n".to_string();
+    for (name, endpoint) in hosts {
+        text.push_str(&format!("[[host]]\nname = \"{name}\"\nendpoint = \"{endpoint}\"\n"));
+    }
+    std::fs::write(dir.join("hosts.toml"), text).expect("hosts file");
+}
+
+fn without_mode_and_perf(text: &str) -> Value {
+    let mut v: Value = serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("not JSON ({e}): {text}"));
+    let o = v.as_object_mut().expect("object");
+    o.remove("mode");
+    o.remove("perf");
+    v
+}
+
+/// The agents of the paper's experiment-2 scenario that the round robin puts on the host (odd
+/// indices: the world's host first).
+fn remote_agents(method: &str) -> Vec<String> {
+    let sc = chapar_core::Scenario::load(&repo("scenarios/paper/exp2-3g3b.toml")).expect("scenario");
+    let m: chapar_core::Method = method.parse().expect("method");
+    sc.agent_list(m).iter().enumerate().filter(|(i, _)| i % 2 == 1).map(|(_, a)| a.to_string()).collect()
+}
+
+/// The line a host prints when it has started its share of a run.
+fn serving_line(said: &[String]) -> Option<&String> {
+    said.iter().find(|l| l.starts_with("serving "))
+}
+
+#[test]
+fn a_run_across_two_hosts_equals_in_process_for_every_method() {
+    let _serial = serial();
+    let dir = hosts_dir(&[]);
+    let host = HostProcess::start(dir.path(), "b");
+    write_hosts(dir.path(), &[("b", &host.endpoint)]);
+    let scenario = repo("scenarios/paper/exp2-3g3b.toml");
+    for method in chapar_core::Method::all().map(|m| m.name()) {
+        let run = run_id(&format!("mh{}", &method[..2]));
+        let args = ["--json", "--method", method, "--ticks", "320", "--seed", "11"];
+        let mh = output(
+            chapar()
+                .arg("run")
+                .arg(&scenario)
+                .args(args)
+                .arg("--hosts")
+                .arg(dir.path().join("hosts.toml"))
+                .args(["--run-id", &run]),
+        );
+        assert!(mh.status.success(), "{method}: {}", stderr(&mh));
+        let ip = output(chapar().arg("run").arg(&scenario).args(args).arg("--in-process"));
+        assert!(ip.status.success(), "{method}: {}", stderr(&ip));
+        assert_eq!(without_mode_and_perf(&stdout(&mh)), without_mode_and_perf(&stdout(&ip)), "{method}");
+        let v: Value = serde_json::from_str(stdout(&mh).trim()).expect("json");
+        assert_eq!(v["mode"], "multi-host", "{method}");
+        // Half of the agents really ran there: the host said so, and named the run.
+        let said = host.said();
+        let line = serving_line(&said).unwrap_or_else(|| panic!("{method}: the host served nothing: {said:?}"));
+        let want = remote_agents(method).len();
+        assert!(line.contains(&run) && line.ends_with(&format!("{want} agents")), "{method}: {line}");
+        assert!(leftovers(&run).is_empty(), "{:?}", leftovers(&run));
+    }
+    // The host is still there, and nothing of its runs is left on this machine.
+    assert!(processes_with(&sibling("chapar-host").display().to_string()).iter().any(|(p, _)| *p == host.pid()));
+    assert!(
+        processes_with("robot-agent").iter().all(|(_, c)| !c.contains("--run h")),
+        "a host's agent outlived its run"
+    );
+}
+
+#[test]
+fn a_remote_agent_killed_by_plan_and_the_loss_of_its_host_fail_like_local_ones() {
+    let _serial = serial();
+    let dir = hosts_dir(&[]);
+    let host = HostProcess::start(dir.path(), "b");
+    write_hosts(dir.path(), &[("b", &host.endpoint)]);
+    let scenario = repo("scenarios/paper/exp2-3g3b.toml");
+    let hosts = dir.path().join("hosts.toml");
+    // A planned kill of an agent on the host: the same run as in process, bit for bit.
+    let victim = remote_agents("static")[1].clone();
+    let kill = format!("{victim}@40");
+    let args = ["--json", "--method", "static", "--ticks", "120", "--seed", "3", "--kill", &kill];
+    let mh = output(chapar().arg("run").arg(&scenario).args(args).arg("--hosts").arg(&hosts));
+    assert!(mh.status.success(), "{}", stderr(&mh));
+    let ip = output(chapar().arg("run").arg(&scenario).args(args).arg("--in-process"));
+    assert_eq!(without_mode_and_perf(&stdout(&mh)), without_mode_and_perf(&stdout(&ip)));
+    let v: Value = serde_json::from_str(stdout(&mh).trim()).expect("json");
+    assert_eq!(v["faults"][0]["target"].as_str(), Some(victim.as_str()), "{}", v["faults"]);
+    let _ = host.said();
+
+    // The host disappears mid-run: every agent it had fails, within a bound, and the run ends.
+    let run = run_id("hostloss");
+    let child = chapar()
+        .arg("run")
+        .arg(&scenario)
+        .args(["--json", "--method", "static", "--ticks", "6000", "--seed", "3", "--run-id", &run])
+        .arg("--hosts")
+        .arg(&hosts)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("chapar starts");
+    let mut said = Vec::new();
+    assert!(
+        wait_for(Duration::from_secs(30), || {
+            said.extend(host.said());
+            serving_line(&said).is_some()
+        }),
+        "the host serves the run"
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    let killed = Instant::now();
+    let killed_ms = unix_ms();
+    kill9(host.pid());
+    let o = child.wait_with_output().expect("chapar finishes");
+    let took = killed.elapsed();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: Value = serde_json::from_str(stdout(&o).trim()).expect("json");
+    let lost = remote_agents("static");
+    let detections = r["perf"]["detections"].as_array().expect("detections");
+    for a in &lost {
+        let d = detections
+            .iter()
+            .find(|d| d["target"].as_str() == Some(a.as_str()))
+            .unwrap_or_else(|| panic!("{a} not failed: {detections:?}"));
+        assert_eq!(d["how"], "dead", "{d}");
+        let latency_ms = d["unix_ms"].as_f64().expect("when") - killed_ms;
+        // The host's socket closes with its process: zenoh drops its token at once, the bridge
+        // drops its stand-ins, and the world fails them at its next liveness check (20 ms).
+        // The bound stated in docs/hosts.md: one lease (2 s) for a cut link; a killed process
+        // is far faster.
+        assert!((0.0..2000.0).contains(&latency_ms), "{a} failed {latency_ms:.1} ms after its host was killed");
+    }
+    assert_eq!(detections.len(), lost.len(), "only the host's agents fail: {detections:?}");
+    eprintln!("host killed; the run ended {took:?} later");
+    assert!(leftovers(&run).is_empty(), "{:?}", leftovers(&run));
+    // The host's agents died with it.
+    assert!(wait_for(Duration::from_secs(5), || processes_with("robot-agent")
+        .iter()
+        .all(|(_, c)| !c.contains("--run h"))));
+}
+
+/// Now, on the wall clock, in ms since the Unix epoch (the clock the world stamps detections with).
+fn unix_ms() -> f64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64() * 1000.0)
+}
+
+#[test]
+fn a_session_without_the_credentials_sees_no_frame_and_gets_no_answer_accepted() {
+    let _serial = serial();
+    let dir = hosts_dir(&[]);
+    let host = HostProcess::start(dir.path(), "b");
+    write_hosts(dir.path(), &[("b", &host.endpoint)]);
+    let scenario = repo("scenarios/paper/exp2-3g3b.toml");
+    let run = run_id("stranger");
+    let args = ["--json", "--method", "static", "--ticks", "3000", "--seed", "9", "--run-id", &run];
+    let child = chapar()
+        .arg("run")
+        .arg(&scenario)
+        .args(args)
+        .arg("--hosts")
+        .arg(dir.path().join("hosts.toml"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("chapar starts");
+    let mut said = Vec::new();
+    assert!(
+        wait_for(Duration::from_secs(30), || {
+            said.extend(host.said());
+            serving_line(&said).is_some()
+        }),
+        "the host serves the run"
+    );
+    let probe = |credentials: Option<&Path>| -> Value {
+        let mut c = Command::new(sibling("chapar-host"));
+        c.args(["probe", "--connect", &host.endpoint, "--run", &run, "--host", "b", "--seconds", "1.5"]);
+        if let Some(p) = credentials {
+            c.arg("--credentials").arg(p);
+        }
+        let o = output(&mut c);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str(stdout(&o).trim()).expect("the probe's JSON")
+    };
+    // A stranger: no link, no frame, no start request answered, and its forged answers (for
+    // agent 0, "dead") change nothing: the run equals in process.
+    let stranger = probe(None);
+    assert_eq!(stranger["peers"], 0, "{stranger}");
+    assert_eq!(stranger["frames"], 0, "{stranger}");
+    assert_eq!(stranger["hosts_seen"], 0, "{stranger}");
+    assert_eq!(stranger["starts_answered"], 0, "{stranger}");
+    // The same probe with the credentials does get in (so the stranger's zeros are the
+    // credentials' doing, not a blind probe).
+    let friend = probe(Some(&dir.path().join("run.secret")));
+    assert_eq!(friend["peers"], 1, "{friend}");
+    assert!(friend["hosts_seen"].as_u64().is_some_and(|n| n > 0), "{friend}");
+    // A wrong password is a stranger too.
+    let wrong = dir.path().join("wrong.secret");
+    std::fs::write(&wrong, "chapar:not-the-password\n").expect("write");
+    let guess = probe(Some(&wrong));
+    assert_eq!((guess["peers"].as_u64(), guess["hosts_seen"].as_u64()), (Some(0), Some(0)), "{guess}");
+    let o = child.wait_with_output().expect("chapar finishes");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ip = output(chapar().arg("run").arg(&scenario).args(&args[..7]).arg("--in-process"));
+    assert_eq!(without_mode_and_perf(&stdout(&o)), without_mode_and_perf(&stdout(&ip)));
+    assert!(leftovers(&run).is_empty(), "{:?}", leftovers(&run));
+}
+
+#[test]
+fn a_bad_hosts_file_is_refused_with_its_field_and_exit_2_before_anything_starts() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let hosts = dir.path().join("hosts.toml");
+    std::fs::write(&hosts, "credentials = \"run.secret\"\n[[host]]\nname = \"b\"\nendpoint = \"udp/1.2.3.4:5\"\n")
+        .expect("write");
+    let o = output(chapar().arg("run").arg(repo("scenarios/paper/exp2-3g3b.toml")).arg("--hosts").arg(&hosts));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("host[0].endpoint"), "{}", stderr(&o));
+    // A good file whose credentials are missing.
+    std::fs::write(&hosts, "credentials = \"run.secret\"\n[[host]]\nname = \"b\"\nendpoint = \"tcp/127.0.0.1:9\"\n")
+        .expect("write");
+    let o = output(chapar().arg("run").arg(repo("scenarios/paper/exp2-3g3b.toml")).arg("--hosts").arg(&hosts));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("credentials"), "{}", stderr(&o));
+    let o = output(
+        chapar().arg("run").arg(repo("scenarios/paper/exp2-3g3b.toml")).args(["--in-process", "--hosts"]).arg(&hosts),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
