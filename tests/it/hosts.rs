@@ -302,3 +302,56 @@ fn a_bad_hosts_file_is_refused_with_its_field_and_exit_2_before_anything_starts(
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+/// The robot-agent processes a host started (their run ids are the host's own, `h...`).
+fn host_agents() -> Vec<(i32, String)> {
+    processes_with("robot-agent").into_iter().filter(|(_, c)| c.contains("--run h")).collect()
+}
+
+/// What hosts of this machine have in /dev/shm (their runs' ids start with `h`).
+fn host_files() -> Vec<String> {
+    std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("chapar-h") || n.starts_with("chph"))
+        .collect()
+}
+
+#[test]
+fn a_remote_agent_the_world_fails_is_killed_by_its_host_while_the_run_goes_on() {
+    // A hung agent (alive, stopped) cannot leave by itself when it sees its flag off: only a
+    // kill by its host removes it before the run ends.
+    let _serial = serial();
+    let dir = hosts_dir(&[]);
+    let host = HostProcess::start(dir.path(), "b");
+    write_hosts(dir.path(), &[("b", &host.endpoint)]);
+    let victim = remote_agents("static")[2].clone();
+    let id = victim.strip_prefix("worker:").expect("a worker").to_string();
+    let mut child = chapar()
+        .arg("run")
+        .arg(repo("scenarios/paper/exp2-3g3b.toml"))
+        .args(["--json", "--method", "static", "--ticks", "100000", "--seed", "3"])
+        .args(["--hook", &format!("{victim}=stop-at=30"), "--reply-deadline-ms", "400"])
+        .arg("--hosts")
+        .arg(dir.path().join("hosts.toml"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("chapar starts");
+    let flag = format!("--id {id} ");
+    let victim_process = || host_agents().into_iter().find(|(_, c)| c.contains(&flag));
+    assert!(wait_for(Duration::from_secs(30), || victim_process().is_some()), "{victim} starts on the host");
+    let gone = wait_for(Duration::from_secs(20), || victim_process().is_none());
+    let still_running = matches!(child.try_wait(), Ok(None));
+    kill9(child.id() as i32);
+    let _ = child.wait();
+    assert!(gone, "{victim}, stopped and failed by the world, is still there");
+    assert!(still_running, "the run ended before the check");
+    // The launcher was killed: the world goes, and with it the bridge; the host sees the
+    // world's token go, kills its agents and removes the run's files. The host itself stays.
+    assert!(wait_for(Duration::from_secs(10), || host_agents().is_empty()), "{:?}", host_agents());
+    assert!(wait_for(Duration::from_secs(10), || host_files().is_empty()), "{:?}", host_files());
+    assert!(matches!(processes_with("chapar-host serve").iter().find(|(p, _)| *p == host.pid()), Some(_)));
+}
