@@ -70,6 +70,19 @@ enum Cmd {
         #[arg(long, default_value_t = 60.0)]
         startup_timeout_s: f64,
     },
+    /// The wire's floor: round trips of `bytes` out and `reply_bytes` back through the first
+    /// host of a hosts file (its echo), as one JSON line of µs: `{"p50_us":..,"p99_us":..}`.
+    #[command(hide = true)]
+    Rtt {
+        #[arg(long)]
+        hosts: PathBuf,
+        #[arg(long)]
+        bytes: usize,
+        #[arg(long, default_value_t = 64)]
+        reply_bytes: usize,
+        #[arg(long, default_value_t = 1000)]
+        count: usize,
+    },
     /// Join the zenoh network at an endpoint and report what this session can see and do of a
     /// run, as one JSON line: `{"peers":N,"frames":N,"hosts_seen":N,"starts_answered":N}`.
     /// Without credentials it tries as a stranger would: read the frames, forge answers, ask a
@@ -139,6 +152,7 @@ fn main() -> ExitCode {
                 startup_timeout: Duration::from_secs_f64(startup_timeout_s.clamp(0.1, 3600.0)),
             })
         }
+        Cmd::Rtt { hosts, bytes, reply_bytes, count } => rtt(&hosts, bytes, reply_bytes, count),
         Cmd::Probe { connect, run, host, credentials, seconds } => {
             probe(&connect, &run, &host, credentials.as_deref(), Duration::from_secs_f64(seconds.clamp(0.1, 60.0)))
         }
@@ -200,5 +214,49 @@ fn probe(
         net::peers(&session),
         frames.load(Ordering::SeqCst)
     );
+    Ok(())
+}
+
+/// See [`Cmd::Rtt`].
+fn rtt(hosts: &std::path::Path, bytes: usize, reply_bytes: usize, count: usize) -> anyhow::Result<()> {
+    use zenoh::Wait;
+    let hosts = chapar_bus::hosts::Hosts::load(hosts)?;
+    let host = &hosts.hosts[0];
+    let links = net::Links { listen: Vec::new(), connect: vec![host.endpoint.clone()] };
+    let session = net::open(&links, Some(&hosts.credentials), net::LEASE)?;
+    let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
+    let back = session.declare_subscriber(wire::echoed_key(&host.name)).wait().map_err(z)?;
+    let out = session.declare_publisher(wire::echo_key(&host.name)).express(true).wait().map_err(z)?;
+    let mut message = vec![0u8; bytes.max(4)];
+    message[..4].copy_from_slice(&(reply_bytes as u32).to_le_bytes());
+    let start = std::time::Instant::now();
+    while net::peers(&session) == 0 {
+        if start.elapsed() > Duration::from_secs(10) {
+            anyhow::bail!("no link to {} ({}) within 10 s", host.name, host.endpoint);
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // The host's subscriber must be known before anything is measured: echo until one returns.
+    loop {
+        out.put(message.clone()).wait().map_err(z)?;
+        if back.recv_timeout(Duration::from_millis(100)).map_err(z)?.is_some() {
+            break;
+        }
+        if start.elapsed() > Duration::from_secs(10) {
+            anyhow::bail!("{} never echoed", host.name);
+        }
+    }
+    let mut us = Vec::with_capacity(count);
+    for k in 0..count + count / 10 {
+        let t = std::time::Instant::now();
+        out.put(message.clone()).wait().map_err(z)?;
+        back.recv_timeout(Duration::from_secs(5)).map_err(z)?.ok_or_else(|| anyhow::anyhow!("an echo was lost"))?;
+        if k >= count / 10 {
+            us.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    us.sort_by(f64::total_cmp);
+    let at = |q: f64| us[((us.len() - 1) as f64 * q).round() as usize];
+    println!("{{\"p50_us\":{:.1},\"p99_us\":{:.1},\"count\":{}}}", at(0.5), at(0.99), us.len());
     Ok(())
 }

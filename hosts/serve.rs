@@ -82,6 +82,19 @@ pub fn serve(args: &ServeArgs) -> anyhow::Result<()> {
         .map_err(|e| anyhow!("liveliness token: {e}"))?;
     let queries =
         session.declare_queryable(wire::start_key(&args.name)).wait().map_err(|e| anyhow!("queryable: {e}"))?;
+    // The wire's floor for `chapar bench --hosts`: every message on the echo key comes back at
+    // once, as many bytes as its first four ask for (a frame out, the answers back).
+    let echoed =
+        session.declare_publisher(wire::echoed_key(&args.name)).express(true).wait().map_err(|e| anyhow!("{e}"))?;
+    let _echo = session
+        .declare_subscriber(wire::echo_key(&args.name))
+        .callback(move |s| {
+            let bytes = s.payload().to_bytes();
+            let want = bytes.get(..4).map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+            let _ = echoed.put(vec![0u8; want.min(wire::MAX_MESSAGE)]).wait();
+        })
+        .wait()
+        .map_err(|e| anyhow!("{e}"))?;
     // Ready: the launcher (or a test) may connect now.
     println!("listening {} as {}", args.listen, args.name);
     loop {

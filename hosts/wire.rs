@@ -12,6 +12,16 @@ pub fn start_key(host: &str) -> String {
     format!("chapar/host/{host}/start")
 }
 
+/// The bench's echo: a host sends back every message put here (`chapar-host rtt`).
+pub fn echo_key(host: &str) -> String {
+    format!("chapar/host/{host}/echo")
+}
+
+/// Where a host's echoes come back.
+pub fn echoed_key(host: &str) -> String {
+    format!("chapar/host/{host}/echoed")
+}
+
 /// The liveliness token a host holds while its `chapar-host serve` runs.
 pub fn host_token(host: &str) -> String {
     format!("chapar/host/{host}/alive")

@@ -45,6 +45,12 @@ pub struct BenchArgs {
     /// (multi-process writing an MCAP file).
     #[arg(long, value_delimiter = ',', default_value = "multi-process,in-process,floor,barrier")]
     pub modes: Vec<String>,
+    /// Also measure across machines (`docs/hosts.md`): a `multi-host` row, the run with the agents
+    /// this hosts file places elsewhere on those hosts (with one host and the default placement,
+    /// half of them), and a `wire` row, zenoh round trips through the first host of one frame's
+    /// size out and its agents' answers back, measured in the same invocation.
+    #[arg(long, value_name = "HOSTS.toml")]
+    pub hosts: Option<std::path::PathBuf>,
     /// One JSON object per row instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -156,6 +162,47 @@ fn barrier_row(workers: u32, agents: usize, method: Method, ticks: u64) -> Resul
     })
 }
 
+/// The wire's floor for a multi-host tick: a zenoh round trip through the first host of as
+/// many bytes as a frame of this swarm out (its agents' records; messages aside) and the
+/// answers of the agents the host runs back (`chapar-host rtt`).
+fn wire_row(workers: u32, sc: &Scenario, method: Method, hosts: &std::path::Path, ticks: u64) -> Result<Row, Failure> {
+    use chapar_bus::frame::{ACTION_HEADER, AGENT_REC, HEADER};
+    let agents = sc.agent_list(method).len();
+    let place = crate::mp::check_hosts(hosts, sc, method)?;
+    let remote = place.iter().filter(|p| **p == Some(0)).count();
+    let out = HEADER + agents * AGENT_REC;
+    let back = 16 + remote * (ACTION_HEADER + 16);
+    let exe = std::env::current_exe().map_err(|e| Failure::Runtime(e.into()))?;
+    let bin = exe.with_file_name("chapar-host");
+    let o = std::process::Command::new(&bin)
+        .args(["rtt", "--bytes", &out.to_string(), "--reply-bytes", &back.to_string(), "--count", &ticks.to_string()])
+        .arg("--hosts")
+        .arg(hosts)
+        .output()
+        .map_err(|e| Failure::Runtime(anyhow!("cannot start {}: {e}", bin.display())))?;
+    if !o.status.success() {
+        return Err(Failure::Runtime(anyhow!("chapar-host rtt failed: {}", String::from_utf8_lossy(&o.stderr))));
+    }
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).map_err(|e| Failure::Runtime(e.into()))?;
+    let p50 = v["p50_us"].as_f64().unwrap_or(f64::NAN);
+    Ok(Row {
+        workers,
+        agents,
+        method,
+        mode: "wire".into(),
+        ticks,
+        ticks_per_s: 1e6 / p50,
+        tick_p50_us: p50,
+        tick_p99_us: v["p99_us"].as_f64().unwrap_or(f64::NAN),
+        startup_s: 0.0,
+        agent_rss_mb: 0.0,
+        agent_pss_mb: 0.0,
+        shm_mb: 0.0,
+        world_cpu_pct: 0.0,
+        failures: 0,
+    })
+}
+
 pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     for m in &args.modes {
         if !MODES.contains(&m.as_str()) {
@@ -177,7 +224,20 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         let sc = Scenario::load(&path)?;
         let agents = sc.agent_list(args.method).len();
         let recording = dir.join(format!("bench-{n}.mcap"));
-        for mode in &args.modes {
+        let mut modes = args.modes.clone();
+        if let Some(hosts) = &args.hosts {
+            crate::mp::check_hosts(hosts, &sc, args.method)?;
+            modes.extend(["multi-host".to_string(), "wire".to_string()]);
+        }
+        for mode in &modes {
+            if mode == "wire" {
+                let hosts =
+                    args.hosts.as_deref().ok_or_else(|| Failure::Input(anyhow!("--modes wire needs --hosts")))?;
+                let r = wire_row(n, &sc, args.method, hosts, args.ticks)?;
+                print_row(&r, args.json)?;
+                rows.push(r);
+                continue;
+            }
             if mode == "barrier" {
                 let r = barrier_row(n, agents, args.method, args.ticks)?;
                 print_row(&r, args.json)?;
@@ -199,7 +259,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
                     reply_deadline: None,
                     floor: m == "floor",
                     record: (m == "record").then_some(recording.as_path()),
-                    hosts: None,
+                    hosts: if m == "multi-host" { args.hosts.as_deref() } else { None },
                 })?,
             };
             let r = row(n, &result, agents, mode);
@@ -209,13 +269,23 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     }
     let _ = std::fs::remove_dir_all(&dir);
     if let Some(stem) = &args.figure {
-        figure(stem, &rows, &args.modes).map_err(Failure::Runtime)?;
+        let mut modes = args.modes.clone();
+        if args.hosts.is_some() {
+            modes.extend(["multi-host".to_string(), "wire".to_string()]);
+        }
+        figure(stem, &rows, &modes).map_err(Failure::Runtime)?;
     }
     if !args.json {
         for &n in &args.robots {
             let get = |m: &str| rows.iter().find(|r| r.workers == n && r.mode == m).map(|r| r.tick_p50_us);
             if let (Some(mp), Some(fl)) = (get("multi-process"), get("floor")) {
                 println!("\n{n} workers: multi-process tick / floor tick (p50) = {:.2}", mp / fl.max(1e-9));
+            }
+            if let (Some(mh), Some(w), Some(mp)) = (get("multi-host"), get("wire"), get("multi-process")) {
+                println!(
+                    "{n} workers: multi-host tick / (wire round trip + multi-process tick) (p50) = {:.2}",
+                    mh / (w + mp).max(1e-9)
+                );
             }
             if let Some(b) = get("barrier") {
                 for m in ["multi-process", "floor"] {

@@ -353,5 +353,5 @@ fn a_remote_agent_the_world_fails_is_killed_by_its_host_while_the_run_goes_on() 
     // world's token go, kills its agents and removes the run's files. The host itself stays.
     assert!(wait_for(Duration::from_secs(10), || host_agents().is_empty()), "{:?}", host_agents());
     assert!(wait_for(Duration::from_secs(10), || host_files().is_empty()), "{:?}", host_files());
-    assert!(matches!(processes_with("chapar-host serve").iter().find(|(p, _)| *p == host.pid()), Some(_)));
+    assert!(processes_with("chapar-host serve").iter().any(|(p, _)| *p == host.pid()), "the host stays");
 }
