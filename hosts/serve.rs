@@ -5,7 +5,8 @@
 //! world wrote it, collects its agents' answers and sends them back, and reports its agents'
 //! deaths. An agent the world has failed is killed before it sees another frame (so
 //! `--kill worker:3@400` of a remote agent kills it for real, on its host). When the world's
-//! bridge goes, the run is stopped: agents killed, the run's files removed. One run at a time.
+//! bridge goes, the run is stopped: agents killed, the run's files removed. Runs of several
+//! launchers (or an experiment's parallel jobs) are served side by side, a thread each.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -97,7 +98,10 @@ pub fn serve(args: &ServeArgs) -> anyhow::Result<()> {
         .map_err(|e| anyhow!("{e}"))?;
     // Ready: the launcher (or a test) may connect now.
     println!("listening {} as {}", args.listen, args.name);
+    // Each run on a thread of its own (an experiment's parallel jobs share the host).
+    let mut runs: Vec<std::thread::JoinHandle<()>> = Vec::new();
     loop {
+        runs.retain(|r| !r.is_finished());
         let query = match queries.recv_timeout(FRAME_CHECK) {
             Ok(Some(q)) => q,
             Ok(None) => {
@@ -118,31 +122,42 @@ pub fn serve(args: &ServeArgs) -> anyhow::Result<()> {
                 continue;
             }
         };
-        let run = request.run.clone();
-        match HostRun::start(args, &session, &request) {
-            Ok((mut host_run, never_joined)) => {
-                let ready = Started::Ready { never_joined };
-                query
-                    .reply(query.key_expr().clone(), wire::encode(&ready))
-                    .wait()
-                    .map_err(|e| anyhow!("reply: {e}"))?;
-                drop(query);
-                println!("serving {run}: {} agents", host_run.index.len());
-                let outcome = host_run.follow();
-                host_run.stop();
-                match outcome {
-                    Ok(()) => tracing::info!(run, "run over"),
-                    Err(e) => tracing::warn!(run, "run stopped: {e}"),
-                }
+        let (args_here, session) = (args.clone(), session.clone());
+        runs.push(std::thread::spawn(move || serve_run(&args_here, &session, &request, query)));
+        if args.once {
+            for r in runs {
+                let _ = r.join();
             }
-            Err(e) => {
-                tracing::warn!(run, "refused: {e:#}");
-                let refused = Started::Refused { reason: format!("{e:#}") };
-                let _ = query.reply(query.key_expr().clone(), wire::encode(&refused)).wait();
+            return Ok(());
+        }
+    }
+}
+
+/// One run, from the start request to its end (a thread of its own).
+fn serve_run(args: &ServeArgs, session: &zenoh::Session, request: &StartRun, query: zenoh::query::Query) {
+    let run = request.run.clone();
+    match HostRun::start(args, session, request) {
+        Ok((host_run, never_joined)) => {
+            let ready = Started::Ready { never_joined };
+            if let Err(e) = query.reply(query.key_expr().clone(), wire::encode(&ready)).wait() {
+                tracing::warn!(run, "cannot answer the start request: {e}");
+                host_run.stop();
+                return;
+            }
+            drop(query);
+            let mut host_run = host_run;
+            println!("serving {run}: {} agents", host_run.index.len());
+            let outcome = host_run.follow();
+            host_run.stop();
+            match outcome {
+                Ok(()) => tracing::info!(run, "run over"),
+                Err(e) => tracing::warn!(run, "run stopped: {e}"),
             }
         }
-        if args.once {
-            return Ok(());
+        Err(e) => {
+            tracing::warn!(run, "refused: {e:#}");
+            let refused = Started::Refused { reason: format!("{e:#}") };
+            let _ = query.reply(query.key_expr().clone(), wire::encode(&refused)).wait();
         }
     }
 }

@@ -59,6 +59,9 @@ pub struct ExperimentArgs {
     /// Swarm sizes (workers) of `experiment scale`.
     #[arg(long, value_delimiter = ',')]
     pub sizes: Option<Vec<u32>>,
+    /// Run agents on other machines too, as `chapar run --hosts` (`docs/hosts.md`).
+    #[arg(long, value_name = "HOSTS.toml")]
+    pub hosts: Option<PathBuf>,
 }
 
 /// One run to do.
@@ -204,7 +207,10 @@ pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
         runs_path.display()
     );
     let started = Instant::now();
-    let executed = execute(&sweep, &out, todo, args.jobs, args.in_process, &runs_path)?;
+    if args.hosts.is_some() && args.in_process {
+        return Err(Failure::Input(anyhow!("--hosts needs the multi-process runtime (drop --in-process)")));
+    }
+    let executed = execute(&sweep, &out, todo, args.jobs, args.in_process, args.hosts.as_deref(), &runs_path)?;
     let wall = started.elapsed().as_secs_f64();
     let all = load_runs(&runs_path).map_err(Failure::Input)?;
     crate::report::write_all(&sweep, &out, &all, kind).map_err(Failure::Runtime)?;
@@ -259,6 +265,7 @@ fn execute(
     todo: VecDeque<Job>,
     jobs: Option<usize>,
     in_process: bool,
+    hosts: Option<&Path>,
     runs_path: &Path,
 ) -> Result<usize, Failure> {
     if todo.is_empty() {
@@ -319,7 +326,7 @@ fn execute(
                     let Some(job) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { break };
                     let weight = weights[job.config];
                     budget.take(weight);
-                    let result = one_run(sweep, out, &job, in_process);
+                    let result = one_run(sweep, out, &job, in_process, hosts);
                     budget.give(weight);
                     if tx.send((job, result)).is_err() {
                         break;
@@ -382,7 +389,7 @@ fn execute(
     })
 }
 
-fn one_run(sweep: &Sweep, out: &Path, job: &Job, in_process: bool) -> Result<RunResult, Failure> {
+fn one_run(sweep: &Sweep, out: &Path, job: &Job, in_process: bool, hosts: Option<&Path>) -> Result<RunResult, Failure> {
     let c = &sweep.configs[job.config];
     let path = out.join(&c.scenario);
     let mut sc = Scenario::load(&path)?.with_overrides(Some(job.seed), sweep.ticks);
@@ -405,7 +412,7 @@ fn one_run(sweep: &Sweep, out: &Path, job: &Job, in_process: bool) -> Result<Run
         reply_deadline: None,
         floor: false,
         record: None,
-        hosts: None,
+        hosts,
     })
 }
 

@@ -355,3 +355,54 @@ fn a_remote_agent_the_world_fails_is_killed_by_its_host_while_the_run_goes_on() 
     assert!(wait_for(Duration::from_secs(10), || host_files().is_empty()), "{:?}", host_files());
     assert!(processes_with("chapar-host serve").iter().any(|(p, _)| *p == host.pid()), "the host stays");
 }
+
+#[test]
+fn bench_and_experiment_take_hosts_too() {
+    let _serial = serial();
+    let dir = hosts_dir(&[]);
+    let host = HostProcess::start(dir.path(), "b");
+    write_hosts(dir.path(), &[("b", &host.endpoint)]);
+    let hosts = dir.path().join("hosts.toml");
+    let o = output(
+        chapar()
+            .args(["bench", "--robots", "10", "--ticks", "100", "--modes", "multi-process", "--json"])
+            .arg("--hosts")
+            .arg(&hosts),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: Vec<Value> = stdout(&o).lines().map(|l| serde_json::from_str(l).expect("a JSON row")).collect();
+    let modes: Vec<&str> = rows.iter().filter_map(|r| r["mode"].as_str()).collect();
+    assert_eq!(modes, ["multi-process", "multi-host", "wire"]);
+    for r in &rows {
+        assert!(r["ticks_per_s"].as_f64().is_some_and(|v| v > 0.0), "{r}");
+        assert_eq!(r["failures"], 0, "{r}");
+    }
+    // An experiment's runs, two at a time on the same host, give the in-process results.
+    let out = |name: &str| dir.path().join(name);
+    let run = |extra: &[&str], to: &str| {
+        output(
+            chapar()
+                .args(["experiment", "paper", "--runs", "1", "--ticks", "150", "--jobs", "2", "--out"])
+                .arg(out(to))
+                .args(extra),
+        )
+    };
+    let hosts_arg = hosts.display().to_string();
+    let mh = run(&["--hosts", &hosts_arg], "mh");
+    assert!(mh.status.success(), "{}", stderr(&mh));
+    let ip = run(&["--in-process"], "ip");
+    assert!(ip.status.success(), "{}", stderr(&ip));
+    for f in ["exp1.csv", "exp2.csv"] {
+        // Every column but the mode and the speed figures.
+        let read = |d: &str| -> Vec<Vec<String>> {
+            let text = std::fs::read_to_string(out(d).join(f)).expect("csv");
+            let rows: Vec<Vec<String>> = text.lines().map(|l| l.split(',').map(str::to_string).collect()).collect();
+            let keep: Vec<bool> = rows[0].iter().map(|h| h != "mode" && !h.starts_with("perf.")).collect();
+            rows.iter().map(|r| r.iter().zip(&keep).filter(|(_, k)| **k).map(|(v, _)| v.clone()).collect()).collect()
+        };
+        let (mh, ip) = (read("mh"), read("ip"));
+        assert!(mh.len() > 1, "{f}: no runs");
+        assert_eq!(mh, ip, "{f}");
+    }
+    assert!(host.said().iter().filter(|l| l.starts_with("serving ")).count() >= 12);
+}
