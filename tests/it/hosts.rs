@@ -406,3 +406,145 @@ fn bench_and_experiment_take_hosts_too() {
     }
     assert!(host.said().iter().filter(|l| l.starts_with("serving ")).count() >= 12);
 }
+
+/// A network namespace joined to this one by a veth pair (10.231.K.1 here, .2 there), removed
+/// on drop (with its end of the pair).
+struct Netns {
+    name: String,
+    veth: String,
+}
+
+impl Netns {
+    /// None (and why) where network namespaces cannot be made (not root, no `ip`).
+    fn make(k: u8) -> Result<Netns, String> {
+        let ip = |args: &[&str]| -> Result<(), String> {
+            let o = Command::new("ip").args(args).output().map_err(|e| format!("ip: {e}"))?;
+            if o.status.success() { Ok(()) } else { Err(format!("ip {}: {}", args.join(" "), stderr(&o).trim())) }
+        };
+        let tag = format!("{:x}{k}", std::process::id());
+        let ns = Netns { name: format!("chp{tag}"), veth: format!("chpa{tag}") };
+        let peer = format!("chpb{tag}");
+        ip(&["netns", "add", &ns.name])?;
+        let (here, there) = (format!("10.231.{k}.1/30"), format!("10.231.{k}.2/30"));
+        ip(&["link", "add", &ns.veth, "type", "veth", "peer", "name", &peer])?;
+        ip(&["link", "set", &peer, "netns", &ns.name])?;
+        ip(&["addr", "add", &here, "dev", &ns.veth])?;
+        ip(&["link", "set", &ns.veth, "up"])?;
+        for args in [
+            vec!["addr", "add", &there, "dev", &peer],
+            vec!["link", "set", &peer, "up"],
+            vec!["link", "set", "lo", "up"],
+        ] {
+            let mut full = vec!["netns", "exec", &ns.name, "ip"];
+            full.extend(args);
+            ip(&full)?;
+        }
+        Ok(ns)
+    }
+
+    /// Cut the link without a goodbye: no packet crosses any more, no socket is closed.
+    fn cut(&self) {
+        let o = output(Command::new("ip").args(["link", "set", &self.veth, "down"]));
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        let _ = Command::new("ip").args(["link", "del", &self.veth]).output();
+        let _ = Command::new("ip").args(["netns", "del", &self.name]).output();
+    }
+}
+
+#[test]
+fn a_host_in_a_network_namespace_of_its_own_joins_by_veth_and_a_cut_link_fails_its_agents() {
+    let _serial = serial();
+    let ns = match Netns::make(7) {
+        Ok(ns) => ns,
+        Err(why) => {
+            eprintln!("SKIPPED: no network namespace here ({why}); the loopback tests cover the rest");
+            return;
+        }
+    };
+    let dir = hosts_dir(&[]);
+    let endpoint = "tcp/10.231.7.2:7447";
+    let mut child = Command::new("ip")
+        .args(["netns", "exec", &ns.name])
+        .arg(sibling("chapar-host"))
+        .args(["serve", "--name", "far", "--listen", endpoint, "--credentials"])
+        .arg(dir.path().join("run.secret"))
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("chapar-host starts in the namespace");
+    let (tx, lines) = std::sync::mpsc::channel::<String>();
+    let out = child.stdout.take().expect("stdout");
+    std::thread::spawn(move || {
+        for line in BufReader::new(out).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let host = HostProcess { child, lines, endpoint: endpoint.into() };
+    let first = host.lines.recv_timeout(Duration::from_secs(20)).expect("the host says it listens");
+    assert!(first.starts_with("listening"), "{first}");
+    write_hosts(dir.path(), &[("far", endpoint)]);
+    let scenario = repo("scenarios/paper/exp2-3g3b.toml");
+    let hosts = dir.path().join("hosts.toml");
+    let args = ["--json", "--method", "decentralized", "--ticks", "200", "--seed", "4"];
+    let mh = output(chapar().arg("run").arg(&scenario).args(args).arg("--hosts").arg(&hosts));
+    assert!(mh.status.success(), "{}", stderr(&mh));
+    let ip = output(chapar().arg("run").arg(&scenario).args(args).arg("--in-process"));
+    assert_eq!(without_mode_and_perf(&stdout(&mh)), without_mode_and_perf(&stdout(&ip)));
+    let _ = host.said();
+
+    // The link cut mid-run: nothing says goodbye; the lease runs out on both sides. In real
+    // time, so that the run lasts the same 8 s of wall clock on any machine.
+    let sc = chapar_core::Scenario::load(&scenario).expect("scenario");
+    let ticks = (8.0 / sc.framework.control_period_s).ceil() as u64;
+    let run = run_id("cut");
+    let child = chapar()
+        .arg("run")
+        .arg(&scenario)
+        .args(["--json", "--method", "static", "--seed", "3", "--mode", "realtime", "--run-id", &run])
+        .args(["--ticks", &ticks.to_string()])
+        .arg("--hosts")
+        .arg(&hosts)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("chapar starts");
+    let mut said = Vec::new();
+    assert!(
+        wait_for(Duration::from_secs(30), || {
+            said.extend(host.said());
+            serving_line(&said).is_some()
+        }),
+        "the host serves the run"
+    );
+    std::thread::sleep(Duration::from_millis(1000));
+    let cut_ms = unix_ms();
+    ns.cut();
+    let o = child.wait_with_output().expect("chapar finishes");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: Value = serde_json::from_str(stdout(&o).trim()).expect("json");
+    let lost = remote_agents("static");
+    let detections = r["perf"]["detections"].as_array().expect("detections");
+    for a in &lost {
+        let d = detections
+            .iter()
+            .find(|d| d["target"].as_str() == Some(a.as_str()))
+            .unwrap_or_else(|| panic!("{a} not failed: {detections:?}"));
+        let latency_ms = d["unix_ms"].as_f64().expect("when") - cut_ms;
+        // docs/hosts.md: a cut link is noticed when the host's lease (2 s) runs out, checked
+        // every keep-alive (a quarter of it); then the world's next liveness check.
+        eprintln!("{a}: failed {latency_ms:.0} ms after the cut");
+        assert!((0.0..3000.0).contains(&latency_ms), "{a} failed {latency_ms:.0} ms after the cut");
+    }
+    assert_eq!(detections.len(), lost.len(), "only the far agents fail: {detections:?}");
+    // On the far side the world's token ran out too: the host stopped its agents and removed
+    // the run's files, and still serves.
+    assert!(wait_for(Duration::from_secs(10), || host_agents().is_empty()), "{:?}", host_agents());
+    assert!(wait_for(Duration::from_secs(10), || host_files().is_empty()), "{:?}", host_files());
+    assert!(leftovers(&run).is_empty(), "{:?}", leftovers(&run));
+    drop(host);
+    drop(ns);
+}
