@@ -141,14 +141,16 @@ fn serve_run(args: &ServeArgs, session: &zenoh::Session, request: &StartRun, que
             let ready = Started::Ready { never_joined };
             if let Err(e) = query.reply(query.key_expr().clone(), wire::encode(&ready)).wait() {
                 tracing::warn!(run, "cannot answer the start request: {e}");
-                host_run.stop();
+                host_run.stop(Duration::ZERO);
                 return;
             }
             drop(query);
             let mut host_run = host_run;
             println!("serving {run}: {} agents", host_run.index.len());
             let outcome = host_run.follow();
-            host_run.stop();
+            // After the last frame the agents leave by themselves (give them a moment); a run
+            // stopped otherwise has nobody to wait for.
+            host_run.stop(if outcome.is_ok() { Duration::from_secs(2) } else { Duration::ZERO });
             match outcome {
                 Ok(()) => tracing::info!(run, "run over"),
                 Err(e) => tracing::warn!(run, "run stopped: {e}"),
@@ -345,12 +347,11 @@ impl HostRun {
         }
     }
 
-    /// End the run on this host: its agents gone, its files removed.
-    fn stop(mut self) {
-        let grace = Instant::now();
-        while grace.elapsed() < Duration::from_secs(2)
-            && self.children.iter_mut().any(|c| matches!(c.try_wait(), Ok(None)))
-        {
+    /// End the run on this host: its agents gone (after at most `grace` to leave by
+    /// themselves), its files removed.
+    fn stop(mut self, grace: Duration) {
+        let start = Instant::now();
+        while start.elapsed() < grace && self.children.iter_mut().any(|c| matches!(c.try_wait(), Ok(None))) {
             std::thread::sleep(Duration::from_millis(10));
         }
         kill_all(&mut self.children);

@@ -205,6 +205,7 @@ fn a_remote_agent_killed_by_plan_and_the_loss_of_its_host_fail_like_local_ones()
         // drops its stand-ins, and the world fails them at its next liveness check (20 ms).
         // The bound stated in docs/hosts.md: one lease (2 s) for a cut link; a killed process
         // is far faster.
+        eprintln!("{a}: failed {latency_ms:.1} ms after its host was killed");
         assert!((0.0..2000.0).contains(&latency_ms), "{a} failed {latency_ms:.1} ms after its host was killed");
     }
     assert_eq!(detections.len(), lost.len(), "only the host's agents fail: {detections:?}");
@@ -351,8 +352,10 @@ fn a_remote_agent_the_world_fails_is_killed_by_its_host_while_the_run_goes_on() 
     assert!(still_running, "the run ended before the check");
     // The launcher was killed: the world goes, and with it the bridge; the host sees the
     // world's token go, kills its agents and removes the run's files. The host itself stays.
+    let world_gone = Instant::now();
     assert!(wait_for(Duration::from_secs(10), || host_agents().is_empty()), "{:?}", host_agents());
     assert!(wait_for(Duration::from_secs(10), || host_files().is_empty()), "{:?}", host_files());
+    eprintln!("the launcher killed: the host's agents and files gone {:?} later", world_gone.elapsed());
     assert!(processes_with("chapar-host serve").iter().any(|(p, _)| *p == host.pid()), "the host stays");
 }
 
