@@ -211,9 +211,8 @@ impl HostRun {
             agents.push((a, p.index as usize, color, b));
         }
         let local = local_run_id(&args.name);
+        RunEnv::wipe(&local); // what an earlier process of this pid left (ids repeat with pids)
         let env = RunEnv::new(&local).map_err(|e| anyhow!("{e}"))?;
-        RunEnv::wipe(&local);
-        let env = RunEnv::new(env.run_id()).map_err(|e| anyhow!("{e}"))?; // its root again
         let scenario_path = RunEnv::root_of(&local).join("scenario.toml");
         std::fs::write(&scenario_path, &req.scenario_toml).with_context(|| format!("{}", scenario_path.display()))?;
         let sc = Scenario::load(&scenario_path).map_err(|e| anyhow!("the scenario: {e}"))?;
