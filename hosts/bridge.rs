@@ -22,7 +22,7 @@ use chapar_bus::frame::FrameView;
 use chapar_bus::hosts::Hosts;
 use chapar_bus::link::WORLD_CHECK;
 use chapar_bus::{Behaviour, FrameTap, RunEnv, StandIn};
-use chapar_core::scenario::{AgentRef, Color, Method, Role, Scenario};
+use chapar_core::scenario::{AgentRef, Color, Method, Scenario};
 
 use crate::net::{self, Links};
 use crate::wire::{self, HostAnswers, Placed, StartRun, Started};
@@ -35,6 +35,8 @@ pub struct BridgeArgs {
     pub seed: u64,
     pub ticks: Option<u64>,
     pub hosts: PathBuf,
+    /// Where each agent runs, as the launcher placed them (`None`: the world's machine).
+    pub place: Vec<Option<usize>>,
     pub hooks: Vec<(AgentRef, Behaviour)>,
     pub floor: bool,
     pub reply_deadline: Duration,
@@ -59,8 +61,13 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<()> {
     let hosts = Hosts::load(&args.hosts).map_err(|e| anyhow!("{e}"))?;
     let sc = Scenario::load(&args.scenario).map_err(|e| anyhow!("{e}"))?.with_overrides(Some(args.seed), args.ticks);
     let scenario_toml = std::fs::read_to_string(&args.scenario).with_context(|| args.scenario.display().to_string())?;
+    let scenario_toml = without_controllers(&scenario_toml)?;
     let agents = sc.agent_list(args.method);
-    let place = hosts.place(&agents).map_err(|e| anyhow!("{}: {e}", args.hosts.display()))?;
+    // The launcher's placement (it started the local agents by it), checked against the file.
+    let place = args.place.clone();
+    if place.len() != agents.len() || place.iter().flatten().any(|&k| k >= hosts.hosts.len()) {
+        return Err(anyhow!("--place does not fit {} agents on {} hosts", agents.len(), hosts.hosts.len()));
+    }
     let env = RunEnv::new(&args.run).map_err(|e| anyhow!("{e}"))?;
 
     let links = Links { listen: Vec::new(), connect: hosts.hosts.iter().map(|h| h.endpoint.clone()).collect() };
@@ -106,31 +113,34 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<()> {
     };
     connected_rx.recv().map_err(|_| anyhow!("the frame thread ended"))?.map_err(|e| anyhow!(e))?;
 
-    // Every host is asked at once, then each reply awaited.
-    let mut asked = Vec::new();
+    // Every host is asked at once (once its link is up), and the first refusal ends the run.
+    let (replies_tx, replies) = mpsc::channel::<(usize, Result<Started, String>)>();
+    let mut asked = 0;
     for (k, h) in hosts.hosts.iter().enumerate() {
         let mine: Vec<Placed> = (0..agents.len())
             .filter(|&i| place[i] == Some(k))
             .map(|i| {
-                let a = agents[i];
-                let behaviour = if args.floor {
-                    Behaviour::Floor
-                } else {
-                    args.hooks.iter().find(|(who, _)| *who == a).map_or(Behaviour::Controller, |x| x.1)
-                };
+                let me = chapar_bus::agent::Me::in_run(&sc, &agents, i, &args.run);
                 Placed {
                     index: i as u32,
-                    agent: a.to_string(),
-                    color: (a.role == Role::Worker)
-                        .then(|| if sc.initial_color(a.id) == Color::Green { "green" } else { "black" }.to_string()),
-                    behaviour: behaviour.to_string(),
+                    agent: me.agent.to_string(),
+                    color: me.color.map(|c| if c == Color::Green { "green" } else { "black" }.to_string()),
+                    behaviour: Behaviour::of(me.agent, args.floor, &args.hooks).to_string(),
                 }
             })
             .collect();
         if mine.is_empty() {
             continue;
         }
+        if !net::wait_for_token(&session, &wire::host_token(&h.name), Duration::from_secs(10)) {
+            return Err(anyhow!(
+                "host {} ({}) is not there: is its chapar-host serve running, with the same credentials?",
+                h.name,
+                h.endpoint
+            ));
+        }
         let request = StartRun {
+            protocol: chapar_bus::frame::PROTOCOL_VERSION,
             run: args.run.clone(),
             scenario_toml: scenario_toml.clone(),
             method: args.method.name().to_string(),
@@ -140,33 +150,45 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<()> {
             reply_deadline_ms: args.reply_deadline.as_millis() as u64,
             startup_timeout_ms: args.startup_timeout.as_millis() as u64,
         };
-        let replies = session
+        let tx = replies_tx.clone();
+        session
             .get(wire::start_key(&h.name))
             .payload(wire::encode(&request))
-            .timeout(args.startup_timeout + Duration::from_secs(10))
+            .timeout(args.startup_timeout)
+            .callback(move |reply| {
+                let started = match reply.result() {
+                    Ok(sample) => wire::decode::<Started>(&sample.payload().to_bytes()),
+                    Err(e) => Err(format!("{:?}", e.payload().to_bytes())),
+                };
+                let _ = tx.send((k, started));
+            })
             .wait()
             .map_err(z)?;
-        asked.push((k, replies));
+        asked += 1;
     }
+    drop(replies_tx);
     let mut serving = vec![false; hosts.hosts.len()];
-    let mut never_joined = Vec::new();
-    for (k, replies) in asked {
+    let mut gone = vec![false; agents.len()];
+    for _ in 0..asked {
+        // Each query ends by the start-up timeout at the latest (then its callback is dropped).
+        let Ok((k, started)) = replies.recv() else {
+            return Err(anyhow!("a host did not answer within {:?}", args.startup_timeout));
+        };
         let name = &hosts.hosts[k].name;
-        let reply = replies.recv().map_err(|_| {
-            anyhow!(
-                "host {name} ({}) did not answer: is its chapar-host serve running, with the same credentials?",
-                hosts.hosts[k].endpoint
-            )
-        })?;
-        let sample = reply.result().map_err(|e| anyhow!("host {name}: {:?}", e.payload().to_bytes()))?;
-        match wire::decode::<Started>(&sample.payload().to_bytes()) {
-            Ok(Started::Ready { never_joined: never }) => {
+        match started {
+            Ok(Started::Ready { never_joined }) => {
                 serving[k] = true;
-                never_joined.extend(never.into_iter().map(|i| i as usize));
+                // Only its own agents: a host cannot speak for another's.
+                for i in never_joined.into_iter().map(|i| i as usize).filter(|&i| place.get(i) == Some(&Some(k))) {
+                    gone[i] = true;
+                }
             }
             Ok(Started::Refused { reason }) => return Err(anyhow!("host {name} refused the run: {reason}")),
             Err(e) => return Err(anyhow!("host {name} answered with something else: {e}")),
         }
+    }
+    if let Some(k) = (0..hosts.hosts.len()).find(|&k| !serving[k] && place.contains(&Some(k))) {
+        return Err(anyhow!("host {} did not answer within {:?}", hosts.hosts[k].name, args.startup_timeout));
     }
 
     // The stand-ins say hello: the world starts once every agent, here or there, has.
@@ -174,14 +196,14 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<()> {
     let mut stand_ins: Vec<Option<StandIn>> = Vec::with_capacity(agents.len());
     for (i, &a) in agents.iter().enumerate() {
         stand_ins.push(match place[i] {
-            Some(_) => Some(StandIn::join(&env, a).map_err(|e| anyhow!("{a}: {e}"))?),
+            Some(_) => Some(StandIn::join(&env, a, gone[i]).map_err(|e| anyhow!("{a}: {e}"))?),
             None => None,
         });
     }
-    // Agents that died before they joined their host: their stand-ins said hello (the world
-    // starts when every agent has), and leave once the first frame is out, which is how the
-    // world learns they never came (it fails them at tick 0).
-    let mut never_joined = Some(never_joined);
+    // Agents that died before they joined their host: their stand-ins said so in their hello
+    // (the world fails them before frame 0, as it fails a local agent that died starting), and
+    // leave once the first frame is out.
+    let mut never_joined = Some((0..agents.len()).filter(|&i| gone[i]).collect::<Vec<_>>());
     let host_of = |name: &str| hosts.hosts.iter().position(|h| h.name == name);
     let mut done = serving.iter().map(|s| !s).collect::<Vec<bool>>();
     let mut frames_over: Option<Instant> = None;
@@ -220,7 +242,7 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<()> {
                         s.send_bytes(action, &wake).map_err(|e| anyhow!("{e}"))?;
                     }
                 }
-                if msg.over {
+                if msg.over && msg.last {
                     done[k] = true;
                 }
             }
@@ -298,4 +320,17 @@ fn pass_frames(
             }
         }
     }
+}
+
+/// The scenario's text for the hosts: without `[workers]`/`[couriers]` controllers from
+/// outside (their programs are files of the world's machine, and never placed on a host; a
+/// host's copy of the scenario would not load with them).
+fn without_controllers(text: &str) -> anyhow::Result<String> {
+    let mut doc: toml::Table = text.parse().map_err(|e| anyhow!("the scenario: {e}"))?;
+    for role in ["workers", "couriers"] {
+        if let Some(toml::Value::Table(t)) = doc.get_mut(role) {
+            t.remove("controller");
+        }
+    }
+    Ok(doc.to_string())
 }

@@ -61,6 +61,10 @@ enum Cmd {
         ticks: Option<u64>,
         #[arg(long)]
         hosts: PathBuf,
+        /// Where each agent runs, in the run's agent order: `-` the world's machine, else the
+        /// index of its host in the hosts file (`-,0,-,0`).
+        #[arg(long, value_parser = parse_place)]
+        place: Places,
         #[arg(long = "hook", value_parser = parse_hook)]
         hooks: Vec<(AgentRef, Behaviour)>,
         #[arg(long)]
@@ -89,18 +93,38 @@ enum Cmd {
     /// host to start a run.
     #[command(hide = true)]
     Probe {
+        /// Join at this endpoint (a host's)...
+        #[arg(long, required_unless_present = "listen")]
+        connect: Option<String>,
+        /// ...or wait at this one, as a host named in a hosts file would (a host gone bad).
         #[arg(long)]
-        connect: String,
+        listen: Option<String>,
         #[arg(long)]
         run: String,
-        /// The host to forge answers for and to ask for a run.
+        /// The host whose token to look for and whom to ask for a run.
         #[arg(long)]
         host: String,
         #[arg(long)]
         credentials: Option<PathBuf>,
+        /// Forge answers on this host's key: agent `forge_index` answering and dead, every
+        /// 50 ms (without credentials, always: on `host`'s key, agent 0).
+        #[arg(long)]
+        forge_as: Option<String>,
+        #[arg(long, default_value_t = 0)]
+        forge_index: u32,
         #[arg(long, default_value_t = 2.0)]
         seconds: f64,
     },
+}
+
+/// `--place`: one entry per agent.
+#[derive(Debug, Clone)]
+struct Places(Vec<Option<usize>>);
+
+fn parse_place(s: &str) -> Result<Places, String> {
+    let entries = s.split(',').filter(|e| !e.is_empty());
+    let place = entries.map(|e| if e == "-" { Ok(None) } else { e.parse().map(Some).map_err(|_| format!("`{e}`")) });
+    Ok(Places(place.collect::<Result<_, _>>()?))
 }
 
 fn parse_hook(s: &str) -> Result<(AgentRef, Behaviour), String> {
@@ -133,6 +157,7 @@ fn main() -> ExitCode {
             seed,
             ticks,
             hosts,
+            place,
             hooks,
             floor,
             reply_deadline_ms,
@@ -146,6 +171,7 @@ fn main() -> ExitCode {
                 seed,
                 ticks,
                 hosts,
+                place: place.0,
                 hooks,
                 floor,
                 reply_deadline: Duration::from_millis(reply_deadline_ms),
@@ -153,8 +179,15 @@ fn main() -> ExitCode {
             })
         }
         Cmd::Rtt { hosts, bytes, reply_bytes, count } => rtt(&hosts, bytes, reply_bytes, count),
-        Cmd::Probe { connect, run, host, credentials, seconds } => {
-            probe(&connect, &run, &host, credentials.as_deref(), Duration::from_secs_f64(seconds.clamp(0.1, 60.0)))
+        Cmd::Probe { connect, listen, run, host, credentials, forge_as, forge_index, seconds } => {
+            let links = net::Links { listen: listen.into_iter().collect(), connect: connect.into_iter().collect() };
+            let forge = match (&forge_as, &credentials) {
+                (Some(h), _) => Some((h.clone(), forge_index)),
+                (None, None) => Some((host.clone(), 0)),
+                (None, Some(_)) => None,
+            };
+            let seconds = Duration::from_secs_f64(seconds.clamp(0.1, 60.0));
+            probe(&links, &run, &host, credentials.as_deref(), forge, seconds)
         }
     };
     match outcome {
@@ -168,17 +201,17 @@ fn main() -> ExitCode {
 
 /// See [`Cmd::Probe`].
 fn probe(
-    connect: &str,
+    links: &net::Links,
     run: &str,
     host: &str,
     credentials: Option<&std::path::Path>,
+    forge: Option<(String, u32)>,
     seconds: Duration,
 ) -> anyhow::Result<()> {
     use std::sync::Arc;
     use std::sync::atomic::{AtomicUsize, Ordering};
     use zenoh::Wait;
-    let links = net::Links { listen: Vec::new(), connect: vec![connect.to_string()] };
-    let session = net::open(&links, credentials, net::LEASE)?;
+    let session = net::open(links, credentials, net::LEASE)?;
     let frames = Arc::new(AtomicUsize::new(0));
     let seen = Arc::clone(&frames);
     let _sub = session
@@ -191,11 +224,19 @@ fn probe(
     let start = std::time::Instant::now();
     let mut starts_answered = 0;
     let mut hosts_seen = 0;
+    let mut most_peers = 0;
     while start.elapsed() < seconds {
-        // Forged answers for the host's agents (tick 0..) and a request to start a run.
-        if credentials.is_none() {
-            let forged = wire::HostAnswers { tick: 0, over: false, actions: vec![(0, vec![0; 56])], dead: vec![0] };
-            let _ = session.put(wire::answers_key(run, host), wire::encode(&forged)).wait();
+        most_peers = most_peers.max(net::peers(&session));
+        // Forged answers (an answer and a death) and, as a stranger, a request to start a run.
+        if let Some((as_host, index)) = &forge {
+            let forged = wire::HostAnswers {
+                tick: 0,
+                over: false,
+                actions: vec![(*index, vec![0; 56])],
+                dead: vec![*index],
+                last: true,
+            };
+            let _ = session.put(wire::answers_key(run, as_host), wire::encode(&forged)).wait();
         }
         if let Ok(replies) = session.liveliness().get(wire::host_token(host)).timeout(Duration::from_millis(100)).wait()
         {
@@ -210,8 +251,7 @@ fn probe(
         std::thread::sleep(Duration::from_millis(50));
     }
     println!(
-        "{{\"peers\":{},\"frames\":{},\"hosts_seen\":{hosts_seen},\"starts_answered\":{starts_answered}}}",
-        net::peers(&session),
+        "{{\"peers\":{most_peers},\"frames\":{},\"hosts_seen\":{hosts_seen},\"starts_answered\":{starts_answered}}}",
         frames.load(Ordering::SeqCst)
     );
     Ok(())

@@ -55,6 +55,27 @@ pub fn open(links: &Links, credentials: Option<&Path>, lease: Duration) -> anyho
     zenoh::open(c).wait().map_err(|e| anyhow!("zenoh session: {e}"))
 }
 
+/// Wait until a liveliness token matching `key` is there (a host's, the world's), at most
+/// `timeout`; whether it is.
+pub fn wait_for_token(session: &Session, key: &str, timeout: Duration) -> bool {
+    let start = std::time::Instant::now();
+    loop {
+        let found = session
+            .liveliness()
+            .get(key)
+            .timeout(Duration::from_millis(500))
+            .wait()
+            .is_ok_and(|replies| replies.iter().any(|r| r.result().is_ok()));
+        if found {
+            return true;
+        }
+        if start.elapsed() >= timeout {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 /// How many peers the session has a transport with.
 pub fn peers(session: &Session) -> usize {
     session.info().peers_zid().wait().count()

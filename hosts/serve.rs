@@ -172,13 +172,16 @@ struct HostRun {
     /// The global index of each local agent.
     index: Vec<usize>,
     children: Vec<Child>,
-    session: zenoh::Session,
-    frames: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    frames: Frames,
     answers: zenoh::pubsub::Publisher<'static>,
     _serving: zenoh::liveliness::LivelinessToken,
     _world_watch: zenoh::pubsub::Subscriber<()>,
     world_gone: Arc<AtomicBool>,
+    startup_timeout: Duration,
 }
+
+/// The run's frames, as they come.
+type Frames = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
 
 fn sibling(name: &str) -> anyhow::Result<PathBuf> {
     let exe = std::env::current_exe().context("cannot locate chapar-host")?;
@@ -191,8 +194,16 @@ fn sibling(name: &str) -> anyhow::Result<PathBuf> {
 
 impl HostRun {
     /// Start the run's agents on this host and wait until they have joined; the indices of
-    /// those that died before joining are returned with it.
+    /// those that died before joining are returned with it. On any error nothing of the run is
+    /// left: its agents killed, its files removed.
     fn start(args: &ServeArgs, session: &zenoh::Session, req: &StartRun) -> anyhow::Result<(HostRun, Vec<u32>)> {
+        if req.protocol != chapar_bus::frame::PROTOCOL_VERSION {
+            return Err(anyhow!(
+                "the launcher speaks chapar protocol {}, this host {}: run the same chapar on every machine",
+                req.protocol,
+                chapar_bus::frame::PROTOCOL_VERSION
+            ));
+        }
         RunEnv::new(&req.run).map_err(|e| anyhow!("run id: {e}"))?;
         let method: Method = req.method.parse().map_err(|e| anyhow!("method: {e}"))?;
         let mut agents = Vec::with_capacity(req.agents.len());
@@ -210,38 +221,7 @@ impl HostRun {
             };
             agents.push((a, p.index as usize, color, b));
         }
-        let local = local_run_id(&args.name);
-        RunEnv::wipe(&local); // what an earlier process of this pid left (ids repeat with pids)
-        let env = RunEnv::new(&local).map_err(|e| anyhow!("{e}"))?;
-        let scenario_path = RunEnv::root_of(&local).join("scenario.toml");
-        std::fs::write(&scenario_path, &req.scenario_toml).with_context(|| format!("{}", scenario_path.display()))?;
-        let sc = Scenario::load(&scenario_path).map_err(|e| anyhow!("the scenario: {e}"))?;
-        for (a, ..) in &agents {
-            if !sc.has_agent(*a) || !sc.agent_list(method).contains(a) {
-                return Err(anyhow!("the scenario has no {a} for method {}", method.name()));
-            }
-        }
-        let refs: Vec<AgentRef> = agents.iter().map(|x| x.0).collect();
-        let mut link =
-            WorldLink::create_part(env.clone(), &refs, req.agents_total as usize).map_err(|e| anyhow!("{e}"))?;
-        link.set_reply_deadline(Duration::from_millis(req.reply_deadline_ms / 2));
-        let mut children = Vec::with_capacity(agents.len());
-        let spawned = spawn_agents(&local, req, &scenario_path, &agents, &mut children, &mut link);
-        if let Err(e) = spawned {
-            kill_all(&mut children);
-            RunEnv::wipe(&local);
-            return Err(e);
-        }
-        let timeout = Duration::from_millis(req.startup_timeout_ms.max(100));
-        let never = match link.wait_for_agents(timeout, &Vec::new) {
-            Ok(never) => never,
-            Err(e) => {
-                kill_all(&mut children);
-                drop(link);
-                RunEnv::wipe(&local);
-                return Err(anyhow!("{e}"));
-            }
-        };
+        // The world's token first: a world that goes while the agents start is seen going.
         let world_gone = Arc::new(AtomicBool::new(false));
         let gone = Arc::clone(&world_gone);
         let z = |e: zenoh::Error| anyhow!("zenoh: {e}");
@@ -256,6 +236,74 @@ impl HostRun {
             })
             .wait()
             .map_err(z)?;
+        let local = local_run_id(&args.name);
+        RunEnv::wipe(&local); // what an earlier process of this pid left (ids repeat with pids)
+        let mut children = Vec::with_capacity(agents.len());
+        let started = Self::start_agents(args, session, req, method, &agents, &local, &mut children, &world_gone);
+        match started {
+            Ok((link, frames, answers, serving, never)) => {
+                let index: Vec<usize> = agents.iter().map(|x| x.1).collect();
+                let never_joined = never.iter().map(|&k| index[k] as u32).collect();
+                let env = RunEnv::new(&local).map_err(|e| anyhow!("{e}"))?;
+                let host_run = HostRun {
+                    env,
+                    run: req.run.clone(),
+                    link,
+                    index,
+                    children,
+                    frames,
+                    answers,
+                    _serving: serving,
+                    _world_watch: world_watch,
+                    world_gone,
+                    startup_timeout: Duration::from_millis(req.startup_timeout_ms),
+                };
+                Ok((host_run, never_joined))
+            }
+            Err(e) => {
+                kill_all(&mut children);
+                RunEnv::wipe(&local);
+                Err(e)
+            }
+        }
+    }
+
+    /// The part of [`Self::start`] whose failure leaves processes and files to remove.
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    fn start_agents(
+        args: &ServeArgs,
+        session: &zenoh::Session,
+        req: &StartRun,
+        method: Method,
+        agents: &[(AgentRef, usize, Option<Color>, Behaviour)],
+        local: &str,
+        children: &mut Vec<Child>,
+        world_gone: &AtomicBool,
+    ) -> anyhow::Result<(
+        WorldLink,
+        Frames,
+        zenoh::pubsub::Publisher<'static>,
+        zenoh::liveliness::LivelinessToken,
+        Vec<usize>,
+    )> {
+        let env = RunEnv::new(local).map_err(|e| anyhow!("{e}"))?;
+        let scenario_path = RunEnv::root_of(local).join("scenario.toml");
+        std::fs::write(&scenario_path, &req.scenario_toml).with_context(|| format!("{}", scenario_path.display()))?;
+        let sc = Scenario::load(&scenario_path).map_err(|e| anyhow!("the scenario: {e}"))?;
+        let list = sc.agent_list(method);
+        for (a, index, ..) in agents {
+            if list.get(*index) != Some(a) {
+                return Err(anyhow!("the scenario has no {a} at index {index} for method {}", method.name()));
+            }
+        }
+        let refs: Vec<AgentRef> = agents.iter().map(|x| x.0).collect();
+        let mut link = WorldLink::create_part(env, &refs, req.agents_total as usize).map_err(|e| anyhow!("{e}"))?;
+        // The world judges who is silent; the host only stops waiting for one when the world has.
+        link.set_reply_deadline(Duration::from_millis(req.reply_deadline_ms));
+        spawn_agents(local, req, &scenario_path, agents, children, &mut link)?;
+        let timeout = Duration::from_millis(req.startup_timeout_ms.max(100));
+        let never = link.wait_for_agents(timeout, &Vec::new).map_err(|e| anyhow!("{e}"))?;
+        let z = |e: zenoh::Error| anyhow!("zenoh: {e}");
         let frames = session.declare_subscriber(wire::frame_key(&req.run)).wait().map_err(z)?;
         let answers = session
             .declare_publisher(wire::answers_key(&req.run, &args.name))
@@ -265,22 +313,12 @@ impl HostRun {
             .map_err(z)?;
         let serving =
             session.liveliness().declare_token(wire::serving_token(&req.run, &args.name)).wait().map_err(z)?;
-        let index: Vec<usize> = agents.iter().map(|x| x.1).collect();
-        let never_joined = never.iter().map(|&k| index[k] as u32).collect();
-        let host_run = HostRun {
-            env,
-            run: req.run.clone(),
-            link,
-            index,
-            children,
-            session: session.clone(),
-            frames,
-            answers,
-            _serving: serving,
-            _world_watch: world_watch,
-            world_gone,
-        };
-        Ok((host_run, never_joined))
+        // The world may have gone while the agents started (its token gone, or never seen).
+        let there = net::wait_for_token(session, &wire::world_token(&req.run), Duration::from_secs(2));
+        if !there || world_gone.load(Ordering::SeqCst) {
+            return Err(anyhow!("the world of run {} is gone", req.run));
+        }
+        Ok((link, frames, answers, serving, never))
     }
 
     /// Follow the world's frames until the last one has been answered (or the world is gone).
@@ -288,8 +326,10 @@ impl HostRun {
         let n = self.index.len();
         let mut was_alive = vec![true; n];
         let mut alive = vec![false; n];
-        let mut out: Vec<Vec<u8>> = vec![Vec::new(); n];
         let mut got = vec![false; n];
+        let batch = std::cell::RefCell::new(Vec::<(u32, Vec<u8>)>::new());
+        let mut last_frame = Instant::now();
+        let mut first = true;
         loop {
             if self.world_gone.load(Ordering::SeqCst) {
                 return Err(anyhow!("the world is gone"));
@@ -297,7 +337,11 @@ impl HostRun {
             let sample = match self.frames.recv_timeout(FRAME_CHECK) {
                 Ok(Some(s)) => s,
                 Ok(None) => {
-                    // A world whose link is cut is noticed by its token's lease (`world_gone`).
+                    // A world whose link is cut is noticed by its token's lease (`world_gone`);
+                    // one that never sends its first frame, by the start-up timeout.
+                    if first && last_frame.elapsed() > self.startup_timeout {
+                        return Err(anyhow!("no first frame within {:?}", self.startup_timeout));
+                    }
                     if chapar_bus::process::parent_gone() {
                         return Err(anyhow!("our parent is gone"));
                     }
@@ -305,14 +349,11 @@ impl HostRun {
                 }
                 Err(e) => return Err(anyhow!("frames: {e}")),
             };
+            (first, last_frame) = (false, Instant::now());
             let bytes = sample.payload().to_bytes();
-            let view = match FrameView::parse(&bytes) {
-                Ok(v) => v,
-                Err(e) => {
-                    tracing::warn!("a frame that is not one: {e}");
-                    continue;
-                }
-            };
+            // A frame that is not one cannot be answered: stop, so that the world sees this
+            // host go (its token) instead of waiting for its agents every tick.
+            let view = FrameView::parse(&bytes).map_err(|e| anyhow!("a frame that is not one: {e}"))?;
             for (k, &g) in self.index.iter().enumerate() {
                 alive[k] = view.alive(g).unwrap_or(false);
                 // The world failed it (a planned kill, a hang): it dies before this frame.
@@ -327,14 +368,35 @@ impl HostRun {
             let live = alive.iter().filter(|&&a| a).count();
             self.link.publish_bytes(&bytes, live).map_err(|e| anyhow!("{e}"))?;
             let tick = if view.over { BYE_TICK } else { view.tick };
-            let answers =
-                self.link.collect_bytes(tick, &alive, &mut out, &mut got, None).map_err(|e| anyhow!("{e}"))?;
-            let mut msg = HostAnswers { tick: view.tick, over: view.over, actions: Vec::new(), dead: Vec::new() };
-            for k in 0..n {
-                if got[k] {
-                    msg.actions.push((self.index[k] as u32, std::mem::take(&mut out[k])));
-                }
-            }
+            let header = |last: bool| HostAnswers {
+                tick: view.tick,
+                over: view.over,
+                actions: Vec::new(),
+                dead: Vec::new(),
+                last,
+            };
+            let index = &self.index;
+            let answers_pub = &self.answers;
+            let mut sent = Ok(());
+            let answers = self
+                .link
+                .collect_bytes(
+                    tick,
+                    &alive,
+                    &mut got,
+                    None,
+                    |k, payload| batch.borrow_mut().push((index[k] as u32, payload.to_vec())),
+                    || {
+                        // What came in so far travels on now (a silent agent holds back nobody).
+                        let msg = HostAnswers { actions: std::mem::take(&mut *batch.borrow_mut()), ..header(false) };
+                        if sent.is_ok() {
+                            sent = answers_pub.put(wire::encode(&msg)).wait().map_err(|e| anyhow!("answers: {e}"));
+                        }
+                    },
+                )
+                .map_err(|e| anyhow!("{e}"))?;
+            sent?;
+            let mut msg = HostAnswers { actions: std::mem::take(&mut *batch.borrow_mut()), ..header(true) };
             for &k in &answers.dead {
                 msg.dead.push(self.index[k] as u32);
                 was_alive[k] = false;
@@ -357,7 +419,6 @@ impl HostRun {
         let run_id = self.env.run_id().to_string();
         drop(self.link);
         RunEnv::wipe(&run_id);
-        let _ = self.session;
         tracing::debug!(run = self.run, "stopped");
     }
 }

@@ -78,6 +78,8 @@ pub struct Placed {
 /// The launcher's bridge asks a host to start its share of a run.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct StartRun {
+    /// The chapar protocol of the bridge (`PROTOCOL_VERSION`); a host of another refuses.
+    pub protocol: u16,
     pub run: String,
     /// The scenario file's text (the host has no copy of it).
     pub scenario_toml: String,
@@ -112,6 +114,9 @@ pub struct HostAnswers {
     pub actions: Vec<(u32, Vec<u8>)>,
     /// Agents whose process the host saw end.
     pub dead: Vec<u32>,
+    /// The host's last message for this frame (answers travel on as they come: a silent
+    /// agent does not hold back the others').
+    pub last: bool,
 }
 
 fn config() -> impl bincode::config::Config {
@@ -139,7 +144,7 @@ mod tests {
 
     #[test]
     fn messages_read_back_as_written_and_garbage_is_refused() {
-        let a = HostAnswers { tick: 7, over: false, actions: vec![(3, vec![1, 2, 3])], dead: vec![5] };
+        let a = HostAnswers { tick: 7, over: false, actions: vec![(3, vec![1, 2, 3])], dead: vec![5], last: true };
         let bytes = encode(&a);
         assert_eq!(decode::<HostAnswers>(&bytes), Ok(a));
         let mut longer = bytes.clone();

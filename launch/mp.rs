@@ -99,7 +99,11 @@ fn sibling(name: &str) -> anyhow::Result<PathBuf> {
 }
 
 fn command(program: &Path) -> Command {
-    let mut c = Command::new(program);
+    supervised(Command::new(program))
+}
+
+/// A child of ours: no stdin or stdout, our stderr, its own process group, and it dies with us.
+fn supervised(mut c: Command) -> Command {
     c.stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::inherit())
@@ -194,6 +198,8 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
             let mut c = command(&bin);
             c.args(["bridge", "--run", run_id, "--method", method, "--seed", &seed, "--scenario", &scenario]);
             c.arg("--hosts").arg(path).env("CHAPAR_WORLD_PID", &world_pid);
+            let places: Vec<String> = place.iter().map(|p| p.map_or("-".to_string(), |k| k.to_string())).collect();
+            c.arg(format!("--place={}", places.join(","))); // `=`: an entry may start with `-`
             if let Some(t) = launch.ticks {
                 c.args(["--ticks", &t.to_string()]);
             }
@@ -214,40 +220,30 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         if place[index].is_some() {
             continue;
         }
-        let id = a.id.to_string();
         // A program the scenario names for the role (docs/protocol.md), else ours.
         let theirs = match a.role {
             Role::Worker => launch.scenario.workers.controller.as_deref(),
             Role::Courier => launch.scenario.couriers.controller.as_deref(),
             Role::Station => None,
         };
-        let mut c = match (theirs, a.role) {
-            (Some(program), _) => command(program),
-            (None, Role::Worker | Role::Courier) => {
-                let mut c = command(&robot_bin);
-                c.args(["--role", a.role.name()]);
-                c
-            }
-            (None, Role::Station) => command(&station_bin),
+        let program = match (theirs, a.role) {
+            (Some(program), _) => program,
+            (None, Role::Worker | Role::Courier) => robot_bin.as_path(),
+            (None, Role::Station) => station_bin.as_path(),
         };
-        c.args(["--id", &id, "--scenario", &scenario, "--method", method, "--seed", &seed, "--run", run_id]);
+        let me = chapar_bus::agent::Me::in_run(launch.scenario, &list, index, run_id);
+        let behaviour = Behaviour::of(a, launch.floor, launch.hooks);
+        let ours = chapar_bus::agent::command(
+            program,
+            theirs.is_none(),
+            &me,
+            launch.scenario_path,
+            method,
+            launch.seed,
+            behaviour,
+        );
+        let mut c = supervised(Command::from(ours));
         c.env("CHAPAR_WORLD_PID", &world_pid);
-        let me = chapar_bus::agent::Me {
-            agent: a,
-            index,
-            agents: list.len(),
-            run: run_id.to_string(),
-            color: (a.role == Role::Worker).then(|| launch.scenario.initial_color(a.id)),
-        };
-        c.envs(me.to_env());
-        let behaviour = if launch.floor {
-            Behaviour::Floor
-        } else {
-            launch.hooks.iter().find(|(who, _)| *who == a).map_or(Behaviour::Controller, |h| h.1)
-        };
-        if behaviour != Behaviour::Controller {
-            c.args(["--behaviour", &behaviour.to_string()]);
-        }
         let child = c.spawn().map_err(|e| match theirs {
             Some(p) => Failure::Input(anyhow!("cannot start {a}'s controller {}: {e}", p.display())),
             None => Failure::Runtime(anyhow!("cannot start {a}: {e}")),

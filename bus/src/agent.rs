@@ -59,6 +59,13 @@ impl Me {
         Ok(Me { agent, index, agents, run: var("CHAPAR_RUN")?, color })
     }
 
+    /// Agent `index` of `agents` (the run's agent list) in run `run` of scenario `sc`.
+    pub fn in_run(sc: &chapar_core::Scenario, agents: &[AgentRef], index: usize, run: &str) -> Me {
+        let agent = agents[index];
+        let color = (agent.role == chapar_core::scenario::Role::Worker).then(|| sc.initial_color(agent.id));
+        Me { agent, index, agents: agents.len(), run: run.to_string(), color }
+    }
+
     /// The variables the launcher gives an agent (the inverse of [`Me::from_env`]).
     pub fn to_env(&self) -> Vec<(&'static str, String)> {
         let mut v = vec![
@@ -75,6 +82,34 @@ impl Me {
         }
         v
     }
+}
+
+/// The command that starts agent `me.agent`: `program` (ours when `ours`: `robot-agent`, which
+/// also gets the role, or `chapar-station`; else a controller from outside) with the flags of
+/// our agents and the environment of `docs/protocol.md`, and the behaviour flag when it is not
+/// the controller's. The caller adds its stdio, the parent's and the world's pids and the
+/// process group (the launcher for the world's machine, a host for its own).
+pub fn command(
+    program: &std::path::Path,
+    ours: bool,
+    me: &Me,
+    scenario: &std::path::Path,
+    method: &str,
+    seed: u64,
+    behaviour: crate::Behaviour,
+) -> std::process::Command {
+    let a = me.agent;
+    let mut c = std::process::Command::new(program);
+    if ours && a.role != chapar_core::scenario::Role::Station {
+        c.args(["--role", a.role.name()]);
+    }
+    c.args(["--id", &a.id.to_string(), "--method", method, "--seed", &seed.to_string(), "--run", &me.run]);
+    c.arg("--scenario").arg(scenario);
+    c.envs(me.to_env());
+    if behaviour != crate::Behaviour::Controller {
+        c.args(["--behaviour", &behaviour.to_string()]);
+    }
+    c
 }
 
 /// The whole life of an agent program: find out who it is, join the run, then for every frame

@@ -29,6 +29,19 @@ pub enum Behaviour {
 }
 
 impl Behaviour {
+    /// What agent `a` does in a run: the IPC floor's empty answers for `chapar bench`'s floor,
+    /// else the behaviour a test hook gives it, else its controller.
+    pub fn of(
+        a: chapar_core::scenario::AgentRef,
+        floor: bool,
+        hooks: &[(chapar_core::scenario::AgentRef, Behaviour)],
+    ) -> Behaviour {
+        if floor {
+            return Behaviour::Floor;
+        }
+        hooks.iter().find(|(who, _)| *who == a).map_or(Behaviour::Controller, |h| h.1)
+    }
+
     /// How the agent introduces itself to the world.
     pub fn speaking(self) -> Speaking {
         match self {

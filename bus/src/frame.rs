@@ -327,6 +327,11 @@ pub const HELLO_WAKE_PAGE: u16 = 1;
 /// itself when it fails it: the agent's own host does, before the agent sees another frame.
 pub const HELLO_BRIDGED: u16 = 2;
 
+/// A hello's flag, with [`HELLO_BRIDGED`]: the agent this hello stands for died on its host
+/// before it joined; the world fails it before the first frame, as a local agent that died
+/// during start-up.
+pub const HELLO_GONE: u16 = 4;
+
 /// What a hello says.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Hello {

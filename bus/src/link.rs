@@ -43,7 +43,9 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use chapar_core::scenario::AgentRef;
 use chapar_core::world::Action;
 
-use crate::frame::{self, BYE_TICK, FrameLayout, FrameParts, FrameView, HELLO_BRIDGED, HELLO_WAKE_PAGE, Hello};
+use crate::frame::{
+    self, BYE_TICK, FrameLayout, FrameParts, FrameView, HELLO_BRIDGED, HELLO_GONE, HELLO_WAKE_PAGE, Hello,
+};
 use crate::wake::{Wake, WakeError};
 
 type Svc = ipc::Service;
@@ -481,6 +483,9 @@ impl WorldLink {
             for (i, sub) in self.actions.iter().enumerate() {
                 while let Some(sample) = sub.receive().map_err(ipc("receive hello"))? {
                     match frame::read_hello(sample.payload()) {
+                        Some(Ok(Hello { version: frame::PROTOCOL_VERSION, flags })) if flags & HELLO_GONE != 0 => {
+                            dead[i] = true; // died on its host before it joined
+                        }
                         Some(Ok(Hello { version: frame::PROTOCOL_VERSION, flags })) => {
                             ready[i] = true;
                             paged[i] = flags & HELLO_WAKE_PAGE != 0;
@@ -580,44 +585,46 @@ impl WorldLink {
         until: Option<Instant>,
     ) -> Result<Collected, BusError> {
         let mut spares = std::mem::take(&mut self.spares);
-        let result = self.collect_with(waiting, got, until, |i, payload| {
-            match frame::read_action_into(payload, &mut out[i], &mut spares[i]) {
-                Ok(t) if t == tick => Take::Answer,
-                Ok(_) => Take::Old,
-                Err(_) => {
-                    out[i] = Action::default();
-                    Take::Invalid
-                }
+        let decode = |i: usize, payload: &[u8]| match frame::read_action_into(payload, &mut out[i], &mut spares[i]) {
+            Ok(t) if t == tick => Take::Answer,
+            Ok(_) => Take::Old,
+            Err(_) => {
+                out[i] = Action::default();
+                Take::Invalid
             }
-        });
+        };
+        let result = self.collect_with(waiting, got, until, decode, || {});
         self.spares = spares;
         result
     }
 
-    /// [`Self::collect`] without decoding: each answer's bytes are copied into `out[i]`, as
-    /// the agent sent them (a host passes them on to the world, which decodes and judges them;
-    /// an answer the world would count invalid is passed on too, for the world to count).
+    /// [`Self::collect`] without decoding: each answer is handed to `answer` as the agent
+    /// sent it (a host passes them on to the world, which decodes and judges them; an answer
+    /// the world would count invalid is passed on too, for the world to count), and `flush`
+    /// is called after every look that found news, so that the answers travel on while a
+    /// silent agent is still awaited.
     pub fn collect_bytes(
         &mut self,
         tick: u64,
         waiting: &[bool],
-        out: &mut [Vec<u8>],
         got: &mut [bool],
         until: Option<Instant>,
+        mut answer: impl FnMut(usize, &[u8]),
+        flush: impl FnMut(),
     ) -> Result<Collected, BusError> {
         let mut scratch = (Action::default(), Vec::new());
-        self.collect_with(waiting, got, until, |i, payload| {
-            let answer = match frame::read_action_into(payload, &mut scratch.0, &mut scratch.1) {
+        let take = |i: usize, payload: &[u8]| {
+            let now = match frame::read_action_into(payload, &mut scratch.0, &mut scratch.1) {
                 Ok(t) => t == tick,
                 Err(_) => true,
             };
-            if !answer {
+            if !now {
                 return Take::Old;
             }
-            out[i].clear();
-            out[i].extend_from_slice(payload);
+            answer(i, payload);
             Take::Answer
-        })
+        };
+        self.collect_with(waiting, got, until, take, flush)
     }
 
     fn collect_with(
@@ -626,12 +633,13 @@ impl WorldLink {
         got: &mut [bool],
         until: Option<Instant>,
         take: impl FnMut(usize, &[u8]) -> Take,
+        flush: impl FnMut(),
     ) -> Result<Collected, BusError> {
         let mut pending = std::mem::take(&mut self.pending);
         pending.clear();
         pending.extend((0..self.agents.len()).filter(|&i| waiting[i]));
         got.iter_mut().for_each(|g| *g = false);
-        let result = self.collect_pending(&mut pending, got, until, take);
+        let result = self.collect_pending(&mut pending, got, until, take, flush);
         self.pending = pending;
         result
     }
@@ -642,6 +650,7 @@ impl WorldLink {
         got: &mut [bool],
         until: Option<Instant>,
         mut take: impl FnMut(usize, &[u8]) -> Take,
+        mut flush: impl FnMut(),
     ) -> Result<Collected, BusError> {
         let mut done = Collected::default();
         let start = Instant::now();
@@ -671,11 +680,12 @@ impl WorldLink {
                     }
                 }
             });
+            if pending.len() < before {
+                flush();
+                last_news = Instant::now();
+            }
             if pending.is_empty() {
                 return Ok(done);
-            }
-            if pending.len() < before {
-                last_news = Instant::now();
             }
             if until.is_some_and(|u| Instant::now() >= u) {
                 done.late.append(pending);
@@ -1066,9 +1076,10 @@ impl std::fmt::Debug for StandIn {
 }
 
 impl StandIn {
-    /// Open `me`'s node and action port in the run `env` of `agents` agents, and say hello for
-    /// it: it is woken by `tap`'s page ([`HELLO_WAKE_PAGE`]) and bridged ([`HELLO_BRIDGED`]).
-    pub fn join(env: &RunEnv, me: AgentRef) -> Result<Self, BusError> {
+    /// Open `me`'s node and action port in the run `env`, and say hello for it: it is woken by
+    /// the run's wake page ([`HELLO_WAKE_PAGE`]) and bridged ([`HELLO_BRIDGED`]); `gone` says
+    /// that it died on its host before it joined ([`HELLO_GONE`]).
+    pub fn join(env: &RunEnv, me: AgentRef, gone: bool) -> Result<Self, BusError> {
         let node = env.node(&node_name(me))?;
         let ack =
             event(&node, &env.service("ack")?, 1, 1, 1)?.notifier_builder().create().map_err(ipc("ack notifier"))?;
@@ -1081,7 +1092,8 @@ impl StandIn {
             .map_err(ipc("action publisher"))?;
         let stand_in = StandIn { _node: node, action_pub, ack };
         let mut sample = stand_in.action_pub.loan_slice(frame::HELLO_LEN).map_err(ipc("loan hello"))?;
-        frame::write_hello(sample.payload_mut(), frame::PROTOCOL_VERSION, HELLO_WAKE_PAGE | HELLO_BRIDGED);
+        let flags = HELLO_WAKE_PAGE | HELLO_BRIDGED | if gone { HELLO_GONE } else { 0 };
+        frame::write_hello(sample.payload_mut(), frame::PROTOCOL_VERSION, flags);
         sample.send().map_err(ipc("send hello"))?;
         stand_in.ack.notify().map_err(ipc("notify ack"))?;
         Ok(stand_in)

@@ -135,13 +135,89 @@ fn a_run_across_two_hosts_equals_in_process_for_every_method() {
         let want = remote_agents(method).len();
         assert!(line.contains(&run) && line.ends_with(&format!("{want} agents")), "{method}: {line}");
         assert!(leftovers(&run).is_empty(), "{:?}", leftovers(&run));
+        assert!(wait_for(Duration::from_secs(5), || host_agents().is_empty()), "{method}: {:?}", host_agents());
+        assert!(wait_for(Duration::from_secs(5), || host_files().is_empty()), "{method}: {:?}", host_files());
     }
-    // The host is still there, and nothing of its runs is left on this machine.
-    assert!(processes_with(&sibling("chapar-host").display().to_string()).iter().any(|(p, _)| *p == host.pid()));
-    assert!(
-        processes_with("robot-agent").iter().all(|(_, c)| !c.contains("--run h")),
-        "a host's agent outlived its run"
+    // The host is still there.
+    assert!(processes_with("chapar-host serve").iter().any(|(p, _)| *p == host.pid()), "the host stays");
+}
+
+#[test]
+fn a_far_agent_that_dies_before_joining_fails_before_the_first_frame_as_a_local_one_does() {
+    let _serial = serial();
+    let dir = hosts_dir(&[]);
+    let host = HostProcess::start(dir.path(), "b");
+    write_hosts(dir.path(), &[("b", &host.endpoint)]);
+    let far = remote_agents("static")[0].clone();
+    let args = ["--json", "--method", "static", "--ticks", "100", "--seed", "2"];
+    let hook = format!("{far}=exit-before-joining");
+    let scenario = repo("scenarios/paper/exp2-3g3b.toml");
+    let hosts = dir.path().join("hosts.toml");
+    let mh = output(chapar().arg("run").arg(&scenario).args(args).args(["--hook", &hook]).arg("--hosts").arg(&hosts));
+    assert!(mh.status.success(), "{}", stderr(&mh));
+    let mp = output(chapar().arg("run").arg(&scenario).args(args).args(["--hook", &hook]));
+    assert!(mp.status.success(), "{}", stderr(&mp));
+    assert_eq!(without_mode_and_perf(&stdout(&mh)), without_mode_and_perf(&stdout(&mp)));
+    let r: Value = serde_json::from_str(stdout(&mh).trim()).expect("json");
+    let d = &r["perf"]["detections"][0];
+    assert_eq!((d["target"].as_str(), d["how"].as_str()), (Some(far.as_str()), Some("before_joining")), "{d}");
+}
+
+#[test]
+fn a_host_answers_only_for_its_own_agents() {
+    // A second host, with the credentials, gone bad: it takes no agent (it takes stations, and
+    // static has none) but claims that one of the first host's agents died and answers for it.
+    let _serial = serial();
+    let dir = hosts_dir(&[]);
+    let host = HostProcess::start(dir.path(), "b");
+    let bad_endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let text = format!(
+        "credentials = \"run.secret\"\n[[host]]\nname = \"b\"\nendpoint = \"{}\"\n\
+         [[host]]\nname = \"c\"\nendpoint = \"{bad_endpoint}\"\nroles = [\"station\"]\n",
+        host.endpoint
     );
+    std::fs::write(dir.path().join("hosts.toml"), text).expect("hosts file");
+    let victim = 1; // round robin: index 1 runs on b
+    let run = run_id("forged");
+    let forger = Command::new(sibling("chapar-host"))
+        .args(["probe", "--listen", &bad_endpoint, "--run", &run, "--host", "c", "--forge-as", "c"])
+        .args(["--forge-index", &victim.to_string(), "--seconds", "8", "--credentials"])
+        .arg(dir.path().join("run.secret"))
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("the probe starts");
+    let scenario = repo("scenarios/paper/exp2-3g3b.toml");
+    let args = ["--json", "--method", "static", "--ticks", "3000", "--seed", "6"];
+    let hosts = dir.path().join("hosts.toml");
+    let mh = output(chapar().arg("run").arg(&scenario).args(args).args(["--run-id", &run]).arg("--hosts").arg(&hosts));
+    assert!(mh.status.success(), "{}", stderr(&mh));
+    let forged = forger.wait_with_output().expect("the probe ends");
+    let seen: Value = serde_json::from_str(stdout(&forged).trim()).expect("the probe's JSON");
+    // The bridge did connect to the bad host (its forgeries reached the bridge)...
+    assert!(seen["peers"].as_u64().is_some_and(|n| n >= 1), "{seen}");
+    // ...and changed nothing.
+    let ip = output(chapar().arg("run").arg(&scenario).args(args).arg("--in-process"));
+    assert_eq!(without_mode_and_perf(&stdout(&mh)), without_mode_and_perf(&stdout(&ip)));
+    let r: Value = serde_json::from_str(stdout(&mh).trim()).expect("json");
+    assert_eq!(r["perf"]["detections"].as_array().map(Vec::len), Some(0), "{}", r["perf"]["detections"]);
+}
+
+#[test]
+fn a_host_that_is_not_there_fails_the_run_soon_naming_it() {
+    let _serial = serial();
+    let dir = hosts_dir(&[("nobody", &format!("tcp/127.0.0.1:{}", free_port()))]);
+    let start = Instant::now();
+    let o = output(
+        chapar()
+            .arg("run")
+            .arg(repo("scenarios/paper/exp2-3g3b.toml"))
+            .args(["--json", "--method", "static", "--ticks", "50"])
+            .arg("--hosts")
+            .arg(dir.path().join("hosts.toml")),
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("host nobody"), "{}", stderr(&o));
+    assert!(start.elapsed() < Duration::from_secs(30), "took {:?}", start.elapsed());
 }
 
 #[test]
@@ -345,10 +421,14 @@ fn a_remote_agent_the_world_fails_is_killed_by_its_host_while_the_run_goes_on() 
     let victim_process = || host_agents().into_iter().find(|(_, c)| c.contains(&flag));
     assert!(wait_for(Duration::from_secs(30), || victim_process().is_some()), "{victim} starts on the host");
     let gone = wait_for(Duration::from_secs(20), || victim_process().is_none());
+    // The others on the host go on: their answers travelled while the victim was awaited.
+    std::thread::sleep(Duration::from_millis(300));
+    let others = host_agents().len();
     let still_running = matches!(child.try_wait(), Ok(None));
     kill9(child.id() as i32);
     let _ = child.wait();
     assert!(gone, "{victim}, stopped and failed by the world, is still there");
+    assert_eq!(others, remote_agents("static").len() - 1, "only {victim} failed");
     assert!(still_running, "the run ended before the check");
     // The launcher was killed: the world goes, and with it the bridge; the host sees the
     // world's token go, kills its agents and removes the run's files. The host itself stays.
