@@ -25,7 +25,7 @@ use chapar_bus::{Behaviour, FrameTap, RunEnv, StandIn};
 use chapar_core::scenario::{AgentRef, Color, Method, Scenario};
 
 use crate::net::{self, Links};
-use crate::wire::{self, HostAnswers, Placed, StartRun, Started};
+use chapar_bus::host_wire::{self as wire, HostAnswers, Placed, StartRun, Started};
 
 #[derive(Debug, Clone)]
 pub struct BridgeArgs {

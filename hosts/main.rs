@@ -9,7 +9,8 @@
 mod bridge;
 mod net;
 mod serve;
-mod wire;
+
+use chapar_bus::host_wire as wire;
 
 use std::path::PathBuf;
 use std::process::ExitCode;

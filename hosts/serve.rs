@@ -23,7 +23,7 @@ use chapar_bus::{Behaviour, RunEnv, WorldLink};
 use chapar_core::scenario::{AgentRef, Color, Method, Role, Scenario};
 
 use crate::net::{self, Links};
-use crate::wire::{self, HostAnswers, StartRun, Started};
+use chapar_bus::host_wire::{self as wire, HostAnswers, StartRun, Started};
 
 /// How long the host waits for a frame before it looks whether the world is still there.
 const FRAME_CHECK: Duration = Duration::from_millis(200);

@@ -10,6 +10,7 @@
 //!   end ([`AgentLink`]): handshake, lockstep, blocking waits, dead-node detection and cleanup.
 //! - [`wake`]: the lockstep wake-up, one futex word the world bumps and one the agents count
 //!   their answers into.
+//! - [`host_wire`]: the messages and keys between the world's machine and the hosts.
 //! - [`hosts`]: a hosts file (`--hosts`): which machines lend agents, their credentials, and
 //!   which agent runs where.
 //! - [`process`]: dying with the launcher.
@@ -19,6 +20,7 @@
 pub mod agent;
 pub mod behaviour;
 pub mod frame;
+pub mod host_wire;
 pub mod hosts;
 pub mod link;
 pub mod process;

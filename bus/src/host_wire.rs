@@ -1,5 +1,5 @@
 //! What travels over zenoh between the launcher's bridge and a host (`docs/hosts.md`), and under
-//! which keys. Every key of a run is scoped by the run's id; messages are bincode, decoded with
+//! which keys (the zenoh side itself is `chapar-host`'s; these are plain bytes, fuzzed). Every key of a run is scoped by the run's id; messages are bincode, decoded with
 //! a size limit and never trusted (a bad one is refused with a reason, never a panic).
 
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
