@@ -27,20 +27,50 @@ use chapar_core::scenario::{AgentRef, Color, Method, Scenario};
 use crate::net::{self, Links};
 use chapar_bus::host_wire::{self as wire, HostAnswers, Placed, StartRun, Started};
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct BridgeArgs {
+    #[arg(long)]
     pub run: String,
+    #[arg(long)]
     pub scenario: PathBuf,
+    #[arg(long, value_parser = |s: &str| s.parse::<Method>())]
     pub method: Method,
+    #[arg(long)]
     pub seed: u64,
+    #[arg(long)]
     pub ticks: Option<u64>,
+    #[arg(long)]
     pub hosts: PathBuf,
-    /// Where each agent runs, as the launcher placed them (`None`: the world's machine).
-    pub place: Vec<Option<usize>>,
+    /// Where each agent runs, as the launcher placed them, in the run's agent order: `-` the
+    /// world's machine, else the index of its host in the hosts file (`--place=-,0,-,0`).
+    #[arg(long, value_parser = parse_place)]
+    pub place: Places,
+    #[arg(long = "hook", value_parser = chapar_bus::behaviour::parse_hook)]
     pub hooks: Vec<(AgentRef, Behaviour)>,
+    #[arg(long)]
     pub floor: bool,
-    pub reply_deadline: Duration,
-    pub startup_timeout: Duration,
+    /// The world's reply deadline for a silent agent.
+    #[arg(long, default_value_t = 10_000)]
+    pub reply_deadline_ms: u64,
+    /// How long the world waits for every agent to join.
+    #[arg(long, default_value_t = 60.0)]
+    pub startup_timeout_s: f64,
+}
+
+impl BridgeArgs {
+    fn startup_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.startup_timeout_s.clamp(0.1, 3600.0))
+    }
+}
+
+/// `--place`: one entry per agent (`None`: the world's machine).
+#[derive(Debug, Clone)]
+pub struct Places(pub Vec<Option<usize>>);
+
+fn parse_place(s: &str) -> Result<Places, String> {
+    let entries = s.split(',').filter(|e| !e.is_empty());
+    let place = entries.map(|e| if e == "-" { Ok(None) } else { e.parse().map(Some).map_err(|_| format!("`{e}`")) });
+    Ok(Places(place.collect::<Result<_, _>>()?))
 }
 
 /// What wakes the bridge's main thread.
@@ -64,7 +94,7 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<()> {
     let scenario_toml = without_controllers(&scenario_toml)?;
     let agents = sc.agent_list(args.method);
     // The launcher's placement (it started the local agents by it), checked against the file.
-    let place = args.place.clone();
+    let place = args.place.0.clone();
     if place.len() != agents.len() || place.iter().flatten().any(|&k| k >= hosts.hosts.len()) {
         return Err(anyhow!("--place does not fit {} agents on {} hosts", agents.len(), hosts.hosts.len()));
     }
@@ -147,14 +177,14 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<()> {
             seed: args.seed,
             agents_total: agents.len() as u32,
             agents: mine,
-            reply_deadline_ms: args.reply_deadline.as_millis() as u64,
-            startup_timeout_ms: args.startup_timeout.as_millis() as u64,
+            reply_deadline_ms: args.reply_deadline_ms,
+            startup_timeout_ms: args.startup_timeout().as_millis() as u64,
         };
         let tx = replies_tx.clone();
         session
             .get(wire::start_key(&h.name))
             .payload(wire::encode(&request))
-            .timeout(args.startup_timeout)
+            .timeout(args.startup_timeout())
             .callback(move |reply| {
                 let started = match reply.result() {
                     Ok(sample) => wire::decode::<Started>(&sample.payload().to_bytes()),
@@ -172,7 +202,7 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<()> {
     for _ in 0..asked {
         // Each query ends by the start-up timeout at the latest (then its callback is dropped).
         let Ok((k, started)) = replies.recv() else {
-            return Err(anyhow!("a host did not answer within {:?}", args.startup_timeout));
+            return Err(anyhow!("a host did not answer within {:?}", args.startup_timeout()));
         };
         let name = &hosts.hosts[k].name;
         match started {
@@ -188,7 +218,7 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<()> {
         }
     }
     if let Some(k) = (0..hosts.hosts.len()).find(|&k| !serving[k] && place.contains(&Some(k))) {
-        return Err(anyhow!("host {} did not answer within {:?}", hosts.hosts[k].name, args.startup_timeout));
+        return Err(anyhow!("host {} did not answer within {:?}", hosts.hosts[k].name, args.startup_timeout()));
     }
 
     // The stand-ins say hello: the world starts once every agent, here or there, has.

@@ -18,9 +18,6 @@ use std::time::Duration;
 
 use clap::{Parser, Subcommand};
 
-use chapar_bus::Behaviour;
-use chapar_core::scenario::{AgentRef, Method};
-
 #[derive(Debug, Parser)]
 #[command(name = "chapar-host", about = "chapar across machines: agents on other hosts over zenoh")]
 struct Cli {
@@ -49,32 +46,7 @@ enum Cmd {
     Credentials { file: PathBuf },
     /// The world's machine's end of a run (started by `chapar run --hosts`).
     #[command(hide = true)]
-    Bridge {
-        #[arg(long)]
-        run: String,
-        #[arg(long)]
-        scenario: PathBuf,
-        #[arg(long, value_parser = |s: &str| s.parse::<Method>())]
-        method: Method,
-        #[arg(long)]
-        seed: u64,
-        #[arg(long)]
-        ticks: Option<u64>,
-        #[arg(long)]
-        hosts: PathBuf,
-        /// Where each agent runs, in the run's agent order: `-` the world's machine, else the
-        /// index of its host in the hosts file (`-,0,-,0`).
-        #[arg(long, value_parser = parse_place)]
-        place: Places,
-        #[arg(long = "hook", value_parser = parse_hook)]
-        hooks: Vec<(AgentRef, Behaviour)>,
-        #[arg(long)]
-        floor: bool,
-        #[arg(long, default_value_t = 10_000)]
-        reply_deadline_ms: u64,
-        #[arg(long, default_value_t = 60.0)]
-        startup_timeout_s: f64,
-    },
+    Bridge(bridge::BridgeArgs),
     /// The wire's floor: round trips of `bytes` out and `reply_bytes` back through the first
     /// host of a hosts file (its echo), as one JSON line of µs: `{"p50_us":..,"p99_us":..}`.
     #[command(hide = true)]
@@ -118,21 +90,6 @@ enum Cmd {
     },
 }
 
-/// `--place`: one entry per agent.
-#[derive(Debug, Clone)]
-struct Places(Vec<Option<usize>>);
-
-fn parse_place(s: &str) -> Result<Places, String> {
-    let entries = s.split(',').filter(|e| !e.is_empty());
-    let place = entries.map(|e| if e == "-" { Ok(None) } else { e.parse().map(Some).map_err(|_| format!("`{e}`")) });
-    Ok(Places(place.collect::<Result<_, _>>()?))
-}
-
-fn parse_hook(s: &str) -> Result<(AgentRef, Behaviour), String> {
-    let (who, what) = s.split_once('=').ok_or_else(|| format!("`{s}`: AGENT=BEHAVIOUR"))?;
-    Ok((who.parse()?, what.parse()?))
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     tracing_subscriber::fmt()
@@ -151,33 +108,9 @@ fn main() -> ExitCode {
             serve::serve(&serve::ServeArgs { name, listen, credentials, once, lease: net::LEASE })
         }
         Cmd::Credentials { file } => net::write_credentials(&file).map(|()| println!("wrote {}", file.display())),
-        Cmd::Bridge {
-            run,
-            scenario,
-            method,
-            seed,
-            ticks,
-            hosts,
-            place,
-            hooks,
-            floor,
-            reply_deadline_ms,
-            startup_timeout_s,
-        } => {
+        Cmd::Bridge(args) => {
             chapar_bus::process::die_with_parent();
-            bridge::bridge(&bridge::BridgeArgs {
-                run,
-                scenario,
-                method,
-                seed,
-                ticks,
-                hosts,
-                place: place.0,
-                hooks,
-                floor,
-                reply_deadline: Duration::from_millis(reply_deadline_ms),
-                startup_timeout: Duration::from_secs_f64(startup_timeout_s.clamp(0.1, 3600.0)),
-            })
+            bridge::bridge(&args)
         }
         Cmd::Rtt { hosts, bytes, reply_bytes, count } => rtt(&hosts, bytes, reply_bytes, count),
         Cmd::Probe { connect, listen, run, host, credentials, forge_as, forge_index, seconds } => {

@@ -184,12 +184,7 @@ struct HostRun {
 type Frames = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
 
 fn sibling(name: &str) -> anyhow::Result<PathBuf> {
-    let exe = std::env::current_exe().context("cannot locate chapar-host")?;
-    let path = exe.parent().map(|d| d.join(name)).ok_or_else(|| anyhow!("chapar-host has no directory"))?;
-    if !path.exists() {
-        return Err(anyhow!("{} not found next to chapar-host", path.display()));
-    }
-    Ok(path)
+    chapar_bus::process::sibling(name).map_err(|e| anyhow!(e))
 }
 
 impl HostRun {

@@ -165,15 +165,19 @@ fn barrier_row(workers: u32, agents: usize, method: Method, ticks: u64) -> Resul
 /// The wire's floor for a multi-host tick: a zenoh round trip through the first host of as
 /// many bytes as a frame of this swarm out (its agents' records; messages aside) and the
 /// answers of the agents the host runs back (`chapar-host rtt`).
-fn wire_row(workers: u32, sc: &Scenario, method: Method, hosts: &std::path::Path, ticks: u64) -> Result<Row, Failure> {
+fn wire_row(
+    workers: u32,
+    agents: usize,
+    method: Method,
+    hosts: &std::path::Path,
+    place: &[Option<usize>],
+    ticks: u64,
+) -> Result<Row, Failure> {
     use chapar_bus::frame::{ACTION_HEADER, AGENT_REC, HEADER};
-    let agents = sc.agent_list(method).len();
-    let place = crate::mp::check_hosts(hosts, sc, method)?;
     let remote = place.iter().filter(|p| **p == Some(0)).count();
     let out = HEADER + agents * AGENT_REC;
     let back = 16 + remote * (ACTION_HEADER + 16);
-    let exe = std::env::current_exe().map_err(|e| Failure::Runtime(e.into()))?;
-    let bin = exe.with_file_name("chapar-host");
+    let bin = chapar_bus::process::sibling("chapar-host").map_err(|e| Failure::Runtime(anyhow!(e)))?;
     let o = std::process::Command::new(&bin)
         .args(["rtt", "--bytes", &out.to_string(), "--reply-bytes", &back.to_string(), "--count", &ticks.to_string()])
         .arg("--hosts")
@@ -225,15 +229,14 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         let agents = sc.agent_list(args.method).len();
         let recording = dir.join(format!("bench-{n}.mcap"));
         let mut modes = args.modes.clone();
+        let mut hosted = None;
         if let Some(hosts) = &args.hosts {
-            crate::mp::check_hosts(hosts, &sc, args.method)?;
+            hosted = Some((hosts.as_path(), crate::mp::check_hosts(hosts, &sc, args.method)?));
             modes.extend(["multi-host".to_string(), "wire".to_string()]);
         }
         for mode in &modes {
-            if mode == "wire" {
-                let hosts =
-                    args.hosts.as_deref().ok_or_else(|| Failure::Input(anyhow!("--modes wire needs --hosts")))?;
-                let r = wire_row(n, &sc, args.method, hosts, args.ticks)?;
+            if let ("wire", Some((hosts, place))) = (mode.as_str(), &hosted) {
+                let r = wire_row(n, agents, args.method, hosts, place, args.ticks)?;
                 print_row(&r, args.json)?;
                 rows.push(r);
                 continue;

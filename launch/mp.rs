@@ -9,7 +9,7 @@ use std::process::Stdio;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
 
-use anyhow::{Context, anyhow};
+use anyhow::anyhow;
 use tokio::process::{Child, Command};
 
 use chapar_bus::{Behaviour, RunEnv};
@@ -90,12 +90,7 @@ pub fn new_run_id() -> String {
 }
 
 fn sibling(name: &str) -> anyhow::Result<PathBuf> {
-    let exe = std::env::current_exe().context("cannot locate the chapar executable")?;
-    let path = exe.parent().map(|d| d.join(name)).ok_or_else(|| anyhow!("chapar has no directory"))?;
-    if !path.exists() {
-        return Err(anyhow!("{} not found next to chapar (build all binaries: cargo build --release)", path.display()));
-    }
-    Ok(path)
+    chapar_bus::process::sibling(name).map_err(|e| anyhow!(e))
 }
 
 fn command(program: &Path) -> Command {

@@ -130,8 +130,7 @@ pub fn method_help() -> String {
 }
 
 fn parse_hook(s: &str) -> Result<(AgentRef, Behaviour), String> {
-    let (who, what) = s.split_once('=').ok_or_else(|| format!("`{s}` is not AGENT=BEHAVIOUR (worker:3=hostile)"))?;
-    Ok((who.parse()?, what.parse()?))
+    chapar_bus::behaviour::parse_hook(s)
 }
 
 pub fn run(args: &RunArgs) -> Result<(), Failure> {

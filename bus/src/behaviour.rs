@@ -28,6 +28,13 @@ pub enum Behaviour {
     EventsOnly,
 }
 
+/// A test hook, `AGENT=BEHAVIOUR` (`worker:3=hostile`): the `--hook` flag of `chapar run` and
+/// of the bridge it starts.
+pub fn parse_hook(s: &str) -> Result<(chapar_core::scenario::AgentRef, Behaviour), String> {
+    let (who, what) = s.split_once('=').ok_or_else(|| format!("`{s}` is not AGENT=BEHAVIOUR (worker:3=hostile)"))?;
+    Ok((who.parse()?, what.parse()?))
+}
+
 impl Behaviour {
     /// What agent `a` does in a run: the IPC floor's empty answers for `chapar bench`'s floor,
     /// else the behaviour a test hook gives it, else its controller.

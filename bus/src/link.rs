@@ -350,6 +350,31 @@ fn action_service(env: &RunEnv, node: &Node<Svc>, agent: AgentRef) -> Result<Pub
     pubsub(node, &env.service(&format!("action/{}", node_name(agent)))?, 1, 1, 3, Overflow::DropOldest)
 }
 
+/// An agent's action publisher (ours, or a stand-in's for an agent on another host).
+fn action_publisher(env: &RunEnv, node: &Node<Svc>, agent: AgentRef) -> Result<Publisher<Svc, [u8], ()>, BusError> {
+    action_service(env, node, agent)?
+        .publisher_builder()
+        .initial_max_slice_len(8 * 1024)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .backpressure_strategy(BackpressureStrategy::DiscardData)
+        .create()
+        .map_err(ipc("action publisher"))
+}
+
+/// Say hello on `action_pub` (protocol `version`, `flags`) and tell the world by `ack`.
+fn say_hello(
+    action_pub: &Publisher<Svc, [u8], ()>,
+    ack: &Notifier<Svc>,
+    version: u16,
+    flags: u16,
+) -> Result<(), BusError> {
+    let mut sample = action_pub.loan_slice(frame::HELLO_LEN).map_err(ipc("loan hello"))?;
+    frame::write_hello(sample.payload_mut(), version, flags);
+    sample.send().map_err(ipc("send hello"))?;
+    ack.notify().map_err(ipc("notify ack"))?;
+    Ok(())
+}
+
 /// What the world learns while collecting one tick's actions.
 pub type Collected = chapar_core::runner::Answers;
 
@@ -907,13 +932,7 @@ impl AgentLink {
             }
         };
         let ack = services.ack.notifier_builder().create().map_err(ipc("ack notifier"))?;
-        let action_pub = action_service(&env, &node, me)?
-            .publisher_builder()
-            .initial_max_slice_len(8 * 1024)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(ipc("action publisher"))?;
+        let action_pub = action_publisher(&env, &node, me)?;
         let mut link = AgentLink {
             env,
             _node: node,
@@ -995,12 +1014,8 @@ impl AgentLink {
 
     /// Say hello with this protocol's version.
     fn hello(&mut self) -> Result<(), BusError> {
-        let mut sample = self.action_pub.loan_slice(frame::HELLO_LEN).map_err(ipc("loan hello"))?;
         let flags = if matches!(self.wait, AgentWait::Page(_)) { HELLO_WAKE_PAGE } else { 0 };
-        frame::write_hello(sample.payload_mut(), self.version, flags);
-        sample.send().map_err(ipc("send hello"))?;
-        self.ack.notify().map_err(ipc("notify ack"))?;
-        Ok(())
+        say_hello(&self.action_pub, &self.ack, self.version, flags)
     }
 
     /// Publish this agent's action for `tick` and tell the world.
@@ -1083,20 +1098,10 @@ impl StandIn {
         let node = env.node(&node_name(me))?;
         let ack =
             event(&node, &env.service("ack")?, 1, 1, 1)?.notifier_builder().create().map_err(ipc("ack notifier"))?;
-        let action_pub = action_service(env, &node, me)?
-            .publisher_builder()
-            .initial_max_slice_len(8 * 1024)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(ipc("action publisher"))?;
-        let stand_in = StandIn { _node: node, action_pub, ack };
-        let mut sample = stand_in.action_pub.loan_slice(frame::HELLO_LEN).map_err(ipc("loan hello"))?;
+        let action_pub = action_publisher(env, &node, me)?;
         let flags = HELLO_WAKE_PAGE | HELLO_BRIDGED | if gone { HELLO_GONE } else { 0 };
-        frame::write_hello(sample.payload_mut(), frame::PROTOCOL_VERSION, flags);
-        sample.send().map_err(ipc("send hello"))?;
-        stand_in.ack.notify().map_err(ipc("notify ack"))?;
-        Ok(stand_in)
+        say_hello(&action_pub, &ack, frame::PROTOCOL_VERSION, flags)?;
+        Ok(StandIn { _node: node, action_pub, ack })
     }
 
     /// Pass on an answer, as its agent encoded it, and count it on the wake page.
@@ -1152,11 +1157,6 @@ impl FrameTap {
             }
             std::thread::sleep(Duration::from_millis(10));
         }
-    }
-
-    /// The run's wake page (the stand-ins count their answers on it).
-    pub fn wake(&self) -> &Wake {
-        &self.wake
     }
 
     /// The next frame, or `None` when none came within `timeout` (the caller checks that the

@@ -49,3 +49,13 @@ pub fn pid_ended(pid: i32) -> bool {
         Err(_) => true,
     }
 }
+
+/// The program `name` next to this executable (chapar's binaries are found by each other there).
+pub fn sibling(name: &str) -> Result<std::path::PathBuf, String> {
+    let exe = std::env::current_exe().map_err(|e| format!("cannot locate this executable: {e}"))?;
+    let path = exe.with_file_name(name);
+    if !path.exists() {
+        return Err(format!("{} not found (build all binaries: cargo build --release)", path.display()));
+    }
+    Ok(path)
+}

@@ -104,6 +104,30 @@ fn serving_line(said: &[String]) -> Option<&String> {
     said.iter().find(|l| l.starts_with("serving "))
 }
 
+/// Start `chapar run` of the paper's experiment-2 scenario in the background with `args` and
+/// `--hosts hosts` (stdout and stderr captured), and wait until `host` says it serves the run.
+fn start_hosted_run(host: &HostProcess, hosts: &Path, args: &[&str]) -> Child {
+    let child = chapar()
+        .arg("run")
+        .arg(repo("scenarios/paper/exp2-3g3b.toml"))
+        .args(args)
+        .arg("--hosts")
+        .arg(hosts)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("chapar starts");
+    let mut said = Vec::new();
+    assert!(
+        wait_for(Duration::from_secs(30), || {
+            said.extend(host.said());
+            serving_line(&said).is_some()
+        }),
+        "the host serves the run"
+    );
+    child
+}
+
 #[test]
 fn a_run_across_two_hosts_equals_in_process_for_every_method() {
     let _serial = serial();
@@ -242,24 +266,8 @@ fn a_remote_agent_killed_by_plan_and_the_loss_of_its_host_fail_like_local_ones()
 
     // The host disappears mid-run: every agent it had fails, within a bound, and the run ends.
     let run = run_id("hostloss");
-    let child = chapar()
-        .arg("run")
-        .arg(&scenario)
-        .args(["--json", "--method", "static", "--ticks", "6000", "--seed", "3", "--run-id", &run])
-        .arg("--hosts")
-        .arg(&hosts)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("chapar starts");
-    let mut said = Vec::new();
-    assert!(
-        wait_for(Duration::from_secs(30), || {
-            said.extend(host.said());
-            serving_line(&said).is_some()
-        }),
-        "the host serves the run"
-    );
+    let args = ["--json", "--method", "static", "--ticks", "6000", "--seed", "3", "--run-id", &run];
+    let child = start_hosted_run(&host, &hosts, &args);
     std::thread::sleep(Duration::from_millis(500));
     let killed = Instant::now();
     let killed_ms = unix_ms();
@@ -307,24 +315,7 @@ fn a_session_without_the_credentials_sees_no_frame_and_gets_no_answer_accepted()
     let scenario = repo("scenarios/paper/exp2-3g3b.toml");
     let run = run_id("stranger");
     let args = ["--json", "--method", "static", "--ticks", "3000", "--seed", "9", "--run-id", &run];
-    let child = chapar()
-        .arg("run")
-        .arg(&scenario)
-        .args(args)
-        .arg("--hosts")
-        .arg(dir.path().join("hosts.toml"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("chapar starts");
-    let mut said = Vec::new();
-    assert!(
-        wait_for(Duration::from_secs(30), || {
-            said.extend(host.said());
-            serving_line(&said).is_some()
-        }),
-        "the host serves the run"
-    );
+    let child = start_hosted_run(&host, &dir.path().join("hosts.toml"), &args);
     let probe = |credentials: Option<&Path>| -> Value {
         let mut c = Command::new(sibling("chapar-host"));
         c.args(["probe", "--connect", &host.endpoint, "--run", &run, "--host", "b", "--seconds", "1.5"]);
@@ -584,25 +575,10 @@ fn a_host_in_a_network_namespace_of_its_own_joins_by_veth_and_a_cut_link_fails_i
     let sc = chapar_core::Scenario::load(&scenario).expect("scenario");
     let ticks = (8.0 / sc.framework.control_period_s).ceil() as u64;
     let run = run_id("cut");
-    let child = chapar()
-        .arg("run")
-        .arg(&scenario)
-        .args(["--json", "--method", "static", "--seed", "3", "--mode", "realtime", "--run-id", &run])
-        .args(["--ticks", &ticks.to_string()])
-        .arg("--hosts")
-        .arg(&hosts)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("chapar starts");
-    let mut said = Vec::new();
-    assert!(
-        wait_for(Duration::from_secs(30), || {
-            said.extend(host.said());
-            serving_line(&said).is_some()
-        }),
-        "the host serves the run"
-    );
+    let ticks = ticks.to_string();
+    let args =
+        ["--json", "--method", "static", "--seed", "3", "--mode", "realtime", "--run-id", &run, "--ticks", &ticks];
+    let child = start_hosted_run(&host, &hosts, &args);
     std::thread::sleep(Duration::from_millis(1000));
     let cut_ms = unix_ms();
     ns.cut();
