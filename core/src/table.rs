@@ -111,9 +111,143 @@ impl Row {
 }
 
 /// The private message.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(from = "Rows")]
 pub struct Table {
     rows: Vec<Row>,
+    /// Where the rows' spots are, for [`Table::find`]; a function of `rows`, never serialized.
+    #[serde(skip)]
+    places: Places,
+}
+
+/// How a table is serialized: its rows only.
+#[derive(Deserialize)]
+struct Rows {
+    rows: Vec<Row>,
+}
+
+impl From<Rows> for Table {
+    fn from(r: Rows) -> Self {
+        let mut t = Table::new();
+        for row in r.rows {
+            t.push(row);
+        }
+        t
+    }
+}
+
+impl PartialEq for Table {
+    fn eq(&self, other: &Self) -> bool {
+        self.rows == other.rows
+    }
+}
+
+/// A table's rows filed by where their spots are, for [`Table::find`].
+///
+/// Merging a table compares every received row with the rows of ours (PAPER M3): at a thousand
+/// workers, tables full at 256 rows and most received spots unknown to us, searching every row
+/// was nearly half of an in-process tick (`perf`). Here the x axis is cut into strips of
+/// [`STRIP_M`], twice the match radius, and each row is filed, by its colour, in one of
+/// [`BUCKETS`] buckets by its strip (strips `BUCKETS` apart share a bucket). A row that matches a
+/// point lies within the radius of it along x, so in the point's strip or the one on either side:
+/// three buckets hold every candidate. A bucket is a chain of row indices in ascending order
+/// (`head`, then `next`), so the first match of each chain is its smallest, and the smallest of
+/// the three is the first row of the table that matches, as a search of every row would find.
+#[derive(Debug, Clone)]
+struct Places {
+    /// The first row of each bucket, per colour ([`Color::code`]); [`NONE`] for an empty one.
+    head: [[u16; BUCKETS]; 2],
+    /// The last row of each bucket (where a new row, the largest index, goes).
+    tail: [[u16; BUCKETS]; 2],
+    /// For each row, the next row of its bucket.
+    next: Vec<u16>,
+    /// For each row, its bucket.
+    bucket: Vec<u8>,
+}
+
+/// Buckets per colour (a power of two, more than the three a search reads).
+const BUCKETS: usize = 64;
+/// The width of a strip: twice [`MATCH_RADIUS_M`], so that a point and a row within the radius
+/// of it along x are in one strip or in neighbouring ones, with the rounding of the division to
+/// spare (it is far below half a strip for any |x| < [`FAR_M`]).
+const STRIP_M: f64 = 2.0 * MATCH_RADIUS_M;
+/// Points this far out (and points that are not numbers) are searched row by row.
+const FAR_M: f64 = 1e9;
+/// The end of a chain.
+const NONE: u16 = u16::MAX;
+
+/// The strip of x (saturating far out; never used for |x| ≥ [`FAR_M`] searches).
+fn strip(x: f64) -> i64 {
+    (x / STRIP_M).floor() as i64
+}
+
+fn bucket_of(strip: i64) -> usize {
+    strip.rem_euclid(BUCKETS as i64) as usize
+}
+
+impl Default for Places {
+    fn default() -> Self {
+        Places { head: [[NONE; BUCKETS]; 2], tail: [[NONE; BUCKETS]; 2], next: Vec::new(), bucket: Vec::new() }
+    }
+}
+
+impl Places {
+    /// File row `i` (the last so far) of `r`'s colour at `r`'s centre.
+    fn push(&mut self, i: usize, r: &Row) {
+        let (c, b) = (usize::from(r.color.code()), bucket_of(strip(f64::from(r.x_m))));
+        let i = i as u16;
+        self.next.push(NONE);
+        self.bucket.push(b as u8);
+        match self.tail[c][b] {
+            NONE => self.head[c][b] = i,
+            last => self.next[usize::from(last)] = i,
+        }
+        self.tail[c][b] = i;
+    }
+
+    /// Row `i` (of `r`'s colour) now has its centre at `r`'s: file it again if its bucket changed.
+    fn moved(&mut self, i: usize, r: &Row) {
+        let (c, b) = (usize::from(r.color.code()), bucket_of(strip(f64::from(r.x_m))));
+        let old = usize::from(self.bucket[i]);
+        if old == b {
+            return;
+        }
+        // Out of the old chain.
+        let mut prev = NONE;
+        let mut k = self.head[c][old];
+        while usize::from(k) != i {
+            prev = k;
+            k = self.next[usize::from(k)];
+        }
+        let after = self.next[i];
+        match prev {
+            NONE => self.head[c][old] = after,
+            p => self.next[usize::from(p)] = after,
+        }
+        if after == NONE {
+            self.tail[c][old] = prev;
+        }
+        // Into the new one, in order.
+        let (mut prev, mut k) = (NONE, self.head[c][b]);
+        while k != NONE && usize::from(k) < i {
+            prev = k;
+            k = self.next[usize::from(k)];
+        }
+        self.next[i] = k;
+        match prev {
+            NONE => self.head[c][b] = i as u16,
+            p => self.next[usize::from(p)] = i as u16,
+        }
+        if k == NONE {
+            self.tail[c][b] = i as u16;
+        }
+        self.bucket[i] = b as u8;
+    }
+
+    fn reserve(&mut self, rows: usize) {
+        self.next.reserve(rows);
+        self.bucket.reserve(rows);
+    }
 }
 
 /// What a merge changed.
@@ -136,7 +270,15 @@ impl Table {
 
     /// Room for `rows` rows (at most [`MAX_ROWS`]), so that learning of spots allocates nothing.
     pub fn reserve(&mut self, rows: usize) {
-        self.rows.reserve(rows.min(MAX_ROWS).saturating_sub(self.rows.len()));
+        let more = rows.min(MAX_ROWS).saturating_sub(self.rows.len());
+        self.rows.reserve(more);
+        self.places.reserve(more);
+    }
+
+    /// Append a row (the caller keeps to [`MAX_ROWS`]).
+    fn push(&mut self, row: Row) {
+        self.places.push(self.rows.len(), &row);
+        self.rows.push(row);
     }
 
     pub fn rows(&self) -> &[Row] {
@@ -155,9 +297,37 @@ impl Table {
         self.rows.get(i)
     }
 
-    /// The row describing the spot of `color` centred near `center`.
+    /// The row describing the spot of `color` centred near `center`: the first row of which
+    /// [`Row::same_spot`] holds, looked for in the three buckets that can hold it (see
+    /// [`Places`]).
     pub fn find(&self, color: Color, center: [f64; 2]) -> Option<usize> {
-        self.rows.iter().position(|r| r.same_spot(color, center))
+        self.search(color, center).0
+    }
+
+    /// [`Table::find`], and how many rows it compared with `center` (what the buckets save).
+    fn search(&self, color: Color, center: [f64; 2]) -> (Option<usize>, usize) {
+        let near = center[0].abs() < FAR_M;
+        if !near {
+            return (self.rows.iter().position(|r| r.same_spot(color, center)), self.rows.len());
+        }
+        let (c, s) = (usize::from(color.code()), strip(center[0]));
+        let (mut first, mut compared) = (None, 0);
+        for d in [-1, 0, 1] {
+            let mut k = self.places.head[c][bucket_of(s + d)];
+            while k != NONE {
+                let i = usize::from(k);
+                if first.is_some_and(|f| i > f) {
+                    break;
+                }
+                compared += 1;
+                if self.rows[i].same_spot(color, center) {
+                    first = Some(i);
+                    break;
+                }
+                k = self.places.next[i];
+            }
+        }
+        (first, compared)
     }
 
     /// The row of `color` whose square contains the point `p` (a robot standing in a spot).
@@ -174,7 +344,7 @@ impl Table {
         if self.rows.len() >= MAX_ROWS {
             return None;
         }
-        self.rows.push(row);
+        self.push(row);
         Some(self.rows.len() - 1)
     }
 
@@ -223,11 +393,12 @@ impl Table {
                     if r.time > mine.time {
                         let hops = mine.hops.min(r.hops.saturating_add(1));
                         *mine = Row { hops, ..*r };
+                        self.places.moved(i, r);
                         out.replaced += 1;
                     }
                 }
                 None if self.rows.len() < MAX_ROWS => {
-                    self.rows.push(Row { hops: r.hops.saturating_add(1), ..*r });
+                    self.push(Row { hops: r.hops.saturating_add(1), ..*r });
                     out.added += 1;
                 }
                 None => {}
@@ -694,6 +865,141 @@ mod tests {
         assert!(decode(&huge).is_err());
     }
 
+    /// What [`Table::find`] must answer: the first row of which `same_spot` holds.
+    fn find_by_scan(rows: &[Row], color: Color, center: [f64; 2]) -> Option<usize> {
+        rows.iter().position(|r| r.same_spot(color, center))
+    }
+
+    /// PAPER M3 as the module docs state it, over a plain vector searched row by row: the
+    /// reference that [`Table::merge`] (through [`Table::find`]'s layout) must equal.
+    fn merge_by_scan(rows: &mut Vec<Row>, received: &[Row]) -> MergeOutcome {
+        let mut out = MergeOutcome::default();
+        for r in received {
+            match find_by_scan(rows, r.color, r.center()) {
+                Some(i) if r.time > rows[i].time => {
+                    rows[i] = Row { hops: rows[i].hops.min(r.hops.saturating_add(1)), ..*r };
+                    out.replaced += 1;
+                }
+                Some(_) => {}
+                None if rows.len() < MAX_ROWS => {
+                    rows.push(Row { hops: r.hops.saturating_add(1), ..*r });
+                    out.added += 1;
+                }
+                None => {}
+            }
+        }
+        out
+    }
+
+    /// Centres crowded into a small square, a few of them exactly the radius apart along an
+    /// axis, so that a search meets several rows near on both axes, rows that match and rows
+    /// just beyond, and (after replacements move centres) two rows matching one point.
+    fn crowded_row() -> impl proptest::strategy::Strategy<Value = Row> {
+        use proptest::prelude::*;
+        let coordinate = prop_oneof![
+            0.0f32..0.6,
+            (0u8..5).prop_map(|k| (f64::from(k) * MATCH_RADIUS_M) as f32),
+            (0u8..5).prop_map(|k| f64::from(k) * MATCH_RADIUS_M).prop_map(|v| (v as f32).next_up()),
+        ];
+        // Strips a whole round of buckets apart share their buckets; some rows are there, and
+        // some left of zero.
+        let shift = prop_oneof![Just(0.0), Just(BUCKETS as f64 * STRIP_M), Just(-3.0 * STRIP_M)];
+        (coordinate.clone(), shift, coordinate, any::<bool>(), 0u64..20, 0u16..6).prop_map(
+            |(x, shift, y, green, time, hops)| {
+                let color = if green { Color::Green } else { Color::Black };
+                let x = (f64::from(x) + shift) as f32;
+                Row { hops, ..Row::discovered(color, [f64::from(x), f64::from(y)], 3, time) }
+            },
+        )
+    }
+
+    #[test]
+    fn find_is_the_first_matching_row_through_every_change_and_a_serde_round_trip() {
+        let mut t = Table::new();
+        // More than eight rows of one colour, so that the search crosses its blocks.
+        for k in 0..40u32 {
+            t.discover(row(
+                if k % 3 == 0 { Color::Black } else { Color::Green },
+                0.2 * f64::from(k % 7),
+                0.2 * f64::from(k / 7),
+                k.into(),
+            ));
+        }
+        let check = |t: &Table| {
+            for k in 0..200 {
+                let p = [0.013 * f64::from(k), 0.0071 * f64::from(k)];
+                for color in [Color::Green, Color::Black] {
+                    assert_eq!(t.find(color, p), find_by_scan(t.rows(), color, p), "{color:?} at {p:?}");
+                }
+            }
+        };
+        check(&t);
+        // A replacement moves a centre: the search follows it.
+        let mut moved = t.rows()[20];
+        (moved.x_m, moved.time) = (moved.x_m + 0.1, 99);
+        assert_eq!(t.merge(&[moved]).replaced, 1);
+        assert_eq!(t.find(moved.color, moved.center()), Some(20));
+        check(&t);
+        // Replacements can walk a row's centre far from where it was first filed, a little less
+        // than the radius at a time.
+        for step in 1..=12u32 {
+            (moved.x_m, moved.time) = (moved.x_m + 0.14, 99 + u64::from(step));
+            assert_eq!(t.merge(&[moved]), MergeOutcome { added: 0, replaced: 1 }, "step {step}");
+        }
+        assert_eq!(t.find(moved.color, moved.center()), Some(20));
+        check(&t);
+        let config = bincode::config::standard();
+        let bytes = bincode::serde::encode_to_vec(&t, config).expect("serializes");
+        let (back, _): (Table, usize) = bincode::serde::decode_from_slice(&bytes, config).expect("deserializes");
+        assert_eq!(back, t);
+        check(&back);
+        assert_eq!(t.find(Color::Green, [f64::NAN, 0.0]), None);
+        assert_eq!(t.find(Color::Green, [f64::INFINITY, 0.0]), None);
+    }
+
+    #[test]
+    fn find_compares_only_the_rows_of_three_strips_and_far_points_with_every_row() {
+        // A green row in each strip from -20 to 99 (the buckets wrap round after 64), and black rows.
+        let mut t = Table::new();
+        for k in -20..100 {
+            t.discover(row(Color::Green, (f64::from(k) + 0.5) * STRIP_M, 1.0, 1));
+            t.discover(row(Color::Black, (f64::from(k) + 0.5) * STRIP_M, 1.0, 1));
+        }
+        let len = t.len();
+        // A point in strip 10: the buckets of strips 9, 10 and 11, which strips 73, 74 and 75
+        // share. Strip 9's two rows are compared, then strip 10's matches, and strip 11's bucket
+        // holds only later rows.
+        let p = [10.5 * STRIP_M, 1.0];
+        assert_eq!(t.search(Color::Green, p), (Some(2 * 30), 3));
+        // Nothing there: every row of the three buckets is compared, and no other.
+        assert_eq!(t.search(Color::Green, [10.5 * STRIP_M, 5.0]), (None, 6));
+        assert_eq!(t.search(Color::Black, [-18.5 * STRIP_M, 5.0]), (None, 6));
+        // Far out, row by row (the rounding of a strip could no longer be trusted).
+        assert_eq!(t.search(Color::Green, [FAR_M, 1.0]), (None, len));
+        assert_eq!(t.search(Color::Green, [-FAR_M, 1.0]), (None, len));
+        assert_eq!(t.search(Color::Green, [f64::NAN, 1.0]), (None, len));
+        // Just inside: three buckets, of one or two green rows each.
+        assert!((3..=6).contains(&t.search(Color::Green, [FAR_M.next_down(), 1.0]).1));
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(2000))]
+        #[test]
+        fn merge_and_find_equal_the_row_by_row_search(
+            tables in proptest::collection::vec(proptest::collection::vec(crowded_row(), 0..24), 1..6),
+            queries in proptest::collection::vec(crowded_row(), 0..16),
+        ) {
+            let (mut t, mut reference) = (Table::new(), Vec::new());
+            for received in &tables {
+                proptest::prop_assert_eq!(t.merge(received), merge_by_scan(&mut reference, received));
+                proptest::prop_assert_eq!(t.rows(), &reference[..]);
+            }
+            for q in queries.iter().chain(&reference) {
+                proptest::prop_assert_eq!(t.find(q.color, q.center()), find_by_scan(&reference, q.color, q.center()));
+            }
+        }
+    }
+
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(5000))]
         #[test]
@@ -715,7 +1021,7 @@ mod tests {
                 let color = if green { Color::Green } else { Color::Black };
                 let mut r = Row::discovered(color, [f64::from(x), f64::from(y)], 3, time);
                 r.deployed = dep.min(12);
-                t.rows.push(r);
+                t.push(r);
             }
             proptest::prop_assert_eq!(decode(&t.encode()).expect("round trip"), t.rows().to_vec());
             if !t.is_empty() {
