@@ -176,9 +176,13 @@ const FAR_M: f64 = 1e9;
 /// The end of a chain.
 const NONE: u16 = u16::MAX;
 
-/// The strip of x (saturating far out; never used for |x| ≥ [`FAR_M`] searches).
+/// The strip of x: the floor of x / [`STRIP_M`] (saturating far out, 0 for NaN; never used for
+/// |x| ≥ [`FAR_M`] searches), without `f64::floor`, which is a call into libm on the baseline
+/// x86-64 target (2 % of an in-process tick at a thousand workers).
 fn strip(x: f64) -> i64 {
-    (x / STRIP_M).floor() as i64
+    let q = x / STRIP_M;
+    let t = q as i64;
+    if (t as f64) > q { t.saturating_sub(1) } else { t }
 }
 
 fn bucket_of(strip: i64) -> usize {
@@ -520,6 +524,110 @@ pub fn decode_into(bytes: &[u8], out: &mut Vec<Row>) -> Result<Option<Claim>, Wi
     done
 }
 
+/// The bytes of a received table, read in bincode's standard encoding (the one
+/// [`encode_rows`] writes with bincode): integers as varints (below 251 a byte of their own;
+/// else a tag, 251 for two bytes, 252 four, 253 eight, little-endian, any of which a type too
+/// small for it refuses), floats as their four little-endian bytes, a bool as 0 or 1, a `u8` as
+/// itself. By hand, because every agent decodes every table it hears: through bincode's serde
+/// path that was a fifth of an in-process tick at a thousand workers (`perf`). It accepts and
+/// refuses what bincode does (tested against it).
+struct Wire<'a> {
+    bytes: &'a [u8],
+}
+
+/// Why [`Wire`] stopped: small, so that reading a field costs no more than the field.
+#[derive(Debug, Clone, Copy)]
+enum Bad {
+    /// Fewer bytes left than the field needs.
+    End,
+    /// A varint tag too wide for the field (or no tag at all), and the widest it takes.
+    Tag(u8, u8),
+    /// A bool that is neither 0 nor 1.
+    Bool(u8),
+}
+
+impl From<Bad> for WireError {
+    fn from(b: Bad) -> Self {
+        WireError::Decode(match b {
+            Bad::End => "the bytes end inside a field".into(),
+            Bad::Tag(tag, max) => format!("integer tag {tag} is too wide (at most {max})"),
+            Bad::Bool(b) => format!("{b} is not a bool"),
+        })
+    }
+}
+
+/// The largest varint tag a type takes: two bytes for a `u16`, eight for a `u64`.
+const TAG_U16: u8 = 251;
+const TAG_U64: u8 = 253;
+
+impl<'a> Wire<'a> {
+    #[inline(always)]
+    fn take<const N: usize>(&mut self) -> Result<[u8; N], Bad> {
+        let (head, rest) = self.bytes.split_first_chunk::<N>().ok_or(Bad::End)?;
+        self.bytes = rest;
+        Ok(*head)
+    }
+
+    #[inline(always)]
+    fn byte(&mut self) -> Result<u8, Bad> {
+        self.take::<1>().map(|[b]| b)
+    }
+
+    /// A varint of a type whose largest tag is `max`.
+    #[inline(always)]
+    fn varint(&mut self, max: u8) -> Result<u64, Bad> {
+        match self.byte()? {
+            b @ 0..=250 => Ok(u64::from(b)),
+            tag if tag > max => Err(Bad::Tag(tag, max)),
+            251 => self.take::<2>().map(|b| u64::from(u16::from_le_bytes(b))),
+            252 => self.take::<4>().map(|b| u64::from(u32::from_le_bytes(b))),
+            _ => self.take::<8>().map(u64::from_le_bytes),
+        }
+    }
+
+    #[inline(always)]
+    fn u16(&mut self) -> Result<u16, Bad> {
+        // A tag of at most TAG_U16 reads at most two bytes: always a u16.
+        self.varint(TAG_U16).map(|v| v as u16)
+    }
+
+    #[inline(always)]
+    fn u64(&mut self) -> Result<u64, Bad> {
+        self.varint(TAG_U64)
+    }
+
+    #[inline(always)]
+    fn f32(&mut self) -> Result<f32, Bad> {
+        self.take::<4>().map(f32::from_le_bytes)
+    }
+
+    #[inline(always)]
+    fn bool(&mut self) -> Result<bool, Bad> {
+        match self.byte()? {
+            0 => Ok(false),
+            1 => Ok(true),
+            b => Err(Bad::Bool(b)),
+        }
+    }
+
+    /// A row in [`WireRow`]'s field order.
+    #[inline(always)]
+    fn row(&mut self) -> Result<WireRow, Bad> {
+        Ok(WireRow {
+            occupied: self.bool()?,
+            x_m: self.f32()?,
+            y_m: self.f32()?,
+            z_m: self.f32()?,
+            capacity: self.u16()?,
+            deployed: self.u16()?,
+            needed: self.u16()?,
+            hops: self.u16()?,
+            time: self.u64()?,
+            color: self.byte()?,
+        })
+    }
+}
+
 fn decode_rows(bytes: &[u8], out: &mut Vec<Row>) -> Result<Option<Claim>, WireError> {
     let [magic, version, tag, body @ ..] = bytes else {
         return Err(WireError::Short);
@@ -530,31 +638,19 @@ fn decode_rows(bytes: &[u8], out: &mut Vec<Row>) -> Result<Option<Claim>, WireEr
     if *version != WIRE_VERSION {
         return Err(WireError::Version(*version));
     }
-    let config = bincode::config::standard();
-    let decode_err = |e: bincode::error::DecodeError| WireError::Decode(e.to_string());
-    let mut used = 0;
+    let mut wire = Wire { bytes: body };
     let claim = match tag {
         0 => None,
-        1 => {
-            let (row, n): (u16, usize) = bincode::decode_from_slice(body, config).map_err(decode_err)?;
-            let rest = body.get(n..).unwrap_or_default();
-            let (since, m): (u64, usize) = bincode::decode_from_slice(rest, config).map_err(decode_err)?;
-            used = n + m;
-            Some(Claim { row, since })
-        }
+        1 => Some(Claim { row: wire.u16()?, since: wire.u64()? }),
         t => return Err(WireError::ClaimTag(*t)),
     };
-    let rest = body.get(used..).unwrap_or_default();
-    let (len, n): (u64, usize) = bincode::decode_from_slice(rest, config).map_err(decode_err)?;
-    used += n;
+    let len = wire.u64()?;
     // Checked before anything is read, so a hostile length costs nothing.
     if len > MAX_ROWS as u64 {
         return Err(WireError::TooManyRows(usize::try_from(len).unwrap_or(usize::MAX)));
     }
     for row in 0..len as usize {
-        let rest = body.get(used..).unwrap_or_default();
-        let (w, n): (WireRow, usize) = bincode::serde::decode_from_slice(rest, config).map_err(decode_err)?;
-        used += n;
+        let w = wire.row()?;
         let bad = |reason| WireError::BadRow { row, reason };
         let color = Color::from_code(w.color).ok_or(bad("color is neither 0 nor 1"))?;
         if !(w.x_m.is_finite() && w.y_m.is_finite() && w.z_m.is_finite()) {
@@ -576,8 +672,8 @@ fn decode_rows(bytes: &[u8], out: &mut Vec<Row>) -> Result<Option<Claim>, WireEr
             color,
         });
     }
-    if used != body.len() {
-        return Err(WireError::Trailing(body.len() - used));
+    if !wire.bytes.is_empty() {
+        return Err(WireError::Trailing(wire.bytes.len()));
     }
     if let Some(c) = claim
         && usize::from(c.row) >= out.len()
@@ -958,6 +1054,14 @@ mod tests {
     }
 
     #[test]
+    fn a_strip_is_the_floor_of_x_over_its_width() {
+        for x in [0.0, -0.0, 0.1, 0.3, 0.299_999, -0.1, -0.3, -0.300_001, 29.9, -1e8, 1e30, -1e30] {
+            assert_eq!(strip(x), (x / STRIP_M).floor() as i64, "{x}");
+        }
+        assert_eq!(strip(f64::NAN), 0);
+    }
+
+    #[test]
     fn find_compares_only_the_rows_of_three_strips_and_far_points_with_every_row() {
         // A green row in each strip from -20 to 99 (the buckets wrap round after 64), and black rows.
         let mut t = Table::new();
@@ -1000,8 +1104,138 @@ mod tests {
         }
     }
 
+    /// How the rows were decoded before [`Wire`], through bincode's own decoder (serde for the
+    /// rows): the reference the hand-written reader must agree with.
+    fn decode_by_bincode(bytes: &[u8], out: &mut Vec<Row>) -> Result<Option<Claim>, WireError> {
+        let [magic, version, tag, body @ ..] = bytes else {
+            return Err(WireError::Short);
+        };
+        if *magic != WIRE_MAGIC {
+            return Err(WireError::Magic(*magic));
+        }
+        if *version != WIRE_VERSION {
+            return Err(WireError::Version(*version));
+        }
+        let config = bincode::config::standard();
+        let decode_err = |e: bincode::error::DecodeError| WireError::Decode(e.to_string());
+        let mut used = 0;
+        let claim = match tag {
+            0 => None,
+            1 => {
+                let (row, n): (u16, usize) = bincode::decode_from_slice(body, config).map_err(decode_err)?;
+                let rest = body.get(n..).unwrap_or_default();
+                let (since, m): (u64, usize) = bincode::decode_from_slice(rest, config).map_err(decode_err)?;
+                used = n + m;
+                Some(Claim { row, since })
+            }
+            t => return Err(WireError::ClaimTag(*t)),
+        };
+        let rest = body.get(used..).unwrap_or_default();
+        let (len, n): (u64, usize) = bincode::decode_from_slice(rest, config).map_err(decode_err)?;
+        used += n;
+        // Checked before anything is read, so a hostile length costs nothing.
+        if len > MAX_ROWS as u64 {
+            return Err(WireError::TooManyRows(usize::try_from(len).unwrap_or(usize::MAX)));
+        }
+        for row in 0..len as usize {
+            let rest = body.get(used..).unwrap_or_default();
+            let (w, n): (WireRow, usize) = bincode::serde::decode_from_slice(rest, config).map_err(decode_err)?;
+            used += n;
+            let bad = |reason| WireError::BadRow { row, reason };
+            let color = Color::from_code(w.color).ok_or(bad("color is neither 0 nor 1"))?;
+            if !(w.x_m.is_finite() && w.y_m.is_finite() && w.z_m.is_finite()) {
+                return Err(bad("centre is not finite"));
+            }
+            if w.deployed > w.capacity.saturating_mul(4).max(64) || w.needed > w.capacity {
+                return Err(bad("deployed or needed inconsistent with capacity"));
+            }
+            out.push(Row {
+                occupied: w.occupied,
+                x_m: w.x_m,
+                y_m: w.y_m,
+                z_m: w.z_m,
+                capacity: w.capacity,
+                deployed: w.deployed,
+                needed: w.needed,
+                hops: w.hops,
+                time: w.time,
+                color,
+            });
+        }
+        if used != body.len() {
+            return Err(WireError::Trailing(body.len() - used));
+        }
+        if let Some(c) = claim
+            && usize::from(c.row) >= out.len()
+        {
+            return Err(WireError::BadClaim(c.row));
+        }
+        Ok(claim)
+    }
+
+    /// Both decoders on `bytes`: the same rows and claim, or errors of the same kind (bincode's
+    /// messages are its own).
+    fn agree(bytes: &[u8]) -> Result<(), String> {
+        let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+        let (a, b) = (decode_into(bytes, &mut ours), decode_by_bincode(bytes, &mut theirs));
+        let same = match (&a, &b) {
+            (Ok(x), Ok(y)) => x == y && ours == theirs,
+            (Err(WireError::Decode(_)), Err(WireError::Decode(_))) => true,
+            (Err(x), Err(y)) => x == y,
+            _ => false,
+        };
+        if same { Ok(()) } else { Err(format!("{bytes:02x?}: ours {a:?} {ours:?}, bincode's {b:?} {theirs:?}")) }
+    }
+
+    /// Pieces of the wire's grammar, each in every form it can take and some it must not: a
+    /// varint of each width (tags 251-253), the refused tags 254 and 255, bools 0-2, float bytes.
+    fn wire_piece() -> impl proptest::strategy::Strategy<Value = Vec<u8>> {
+        use proptest::prelude::*;
+        prop_oneof![
+            4 => (0u8..=250).prop_map(|b| vec![b]),
+            2 => any::<u16>().prop_map(|v| [vec![251], v.to_le_bytes().to_vec()].concat()),
+            1 => any::<u32>().prop_map(|v| [vec![252], v.to_le_bytes().to_vec()].concat()),
+            1 => any::<u64>().prop_map(|v| [vec![253], v.to_le_bytes().to_vec()].concat()),
+            1 => Just(vec![254; 17]),
+            1 => Just(vec![255]),
+            1 => (0u8..3).prop_map(|b| vec![b]),
+            2 => (0.0f32..3.0).prop_map(|f| f.to_le_bytes().to_vec()),
+            1 => Just(f32::NAN.to_le_bytes().to_vec()),
+        ]
+    }
+
+    #[test]
+    fn the_wire_reader_agrees_with_bincode_on_each_edge() {
+        let mut t = Table::new();
+        t.discover(row(Color::Green, 1.0, 1.0, 5));
+        t.discover(row(Color::Black, 2.0, 0.5, 70_000));
+        let mut good = Vec::new();
+        t.encode_into(&mut good, Some(Claim { row: 1, since: 1 << 40 }));
+        agree(&good).expect("a table we encode");
+        // Every prefix, every byte changed to each of the tags and to 2, one byte more.
+        for n in 0..good.len() {
+            agree(&good[..n]).expect("a prefix");
+            for b in [0, 1, 2, 250, 251, 252, 253, 254, 255] {
+                let mut bad = good.clone();
+                bad[n] = b;
+                agree(&bad).expect("one byte changed");
+            }
+        }
+        agree(&[good.as_slice(), &[0]].concat()).expect("a trailing byte");
+    }
+
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(5000))]
+        #[test]
+        fn the_wire_reader_agrees_with_bincode(
+            claim in 0u8..3,
+            rows in 0u8..4,
+            pieces in proptest::collection::vec(wire_piece(), 0..48),
+        ) {
+            let bytes = [vec![WIRE_MAGIC, WIRE_VERSION, claim, rows], pieces.concat()].concat();
+            proptest::prop_assert_eq!(agree(&bytes), Ok(()));
+        }
+
         #[test]
         fn decode_never_panics(bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..512)) {
             let _ = decode(&bytes);
