@@ -1048,6 +1048,7 @@ mod tests {
         let bytes = bincode::serde::encode_to_vec(&t, config).expect("serializes");
         let (back, _): (Table, usize) = bincode::serde::decode_from_slice(&bytes, config).expect("deserializes");
         assert_eq!(back, t);
+        assert_ne!(back, Table::new(), "tables are equal by their rows");
         check(&back);
         assert_eq!(t.find(Color::Green, [f64::NAN, 0.0]), None);
         assert_eq!(t.find(Color::Green, [f64::INFINITY, 0.0]), None);
@@ -1063,21 +1064,22 @@ mod tests {
 
     #[test]
     fn find_compares_only_the_rows_of_three_strips_and_far_points_with_every_row() {
-        // A green row in each strip from -20 to 99 (the buckets wrap round after 64), and black rows.
+        // A green row in the middle of each strip from -20 to 99 (strips are 0.3 m wide; the
+        // buckets wrap round after 64), and black rows.
         let mut t = Table::new();
         for k in -20..100 {
-            t.discover(row(Color::Green, (f64::from(k) + 0.5) * STRIP_M, 1.0, 1));
-            t.discover(row(Color::Black, (f64::from(k) + 0.5) * STRIP_M, 1.0, 1));
+            t.discover(row(Color::Green, (f64::from(k) + 0.5) * 0.3, 1.0, 1));
+            t.discover(row(Color::Black, (f64::from(k) + 0.5) * 0.3, 1.0, 1));
         }
         let len = t.len();
         // A point in strip 10: the buckets of strips 9, 10 and 11, which strips 73, 74 and 75
         // share. Strip 9's two rows are compared, then strip 10's matches, and strip 11's bucket
         // holds only later rows.
-        let p = [10.5 * STRIP_M, 1.0];
+        let p = [10.5 * 0.3, 1.0];
         assert_eq!(t.search(Color::Green, p), (Some(2 * 30), 3));
         // Nothing there: every row of the three buckets is compared, and no other.
-        assert_eq!(t.search(Color::Green, [10.5 * STRIP_M, 5.0]), (None, 6));
-        assert_eq!(t.search(Color::Black, [-18.5 * STRIP_M, 5.0]), (None, 6));
+        assert_eq!(t.search(Color::Green, [10.5 * 0.3, 5.0]), (None, 6));
+        assert_eq!(t.search(Color::Black, [-18.5 * 0.3, 5.0]), (None, 6));
         // Far out, row by row (the rounding of a strip could no longer be trusted).
         assert_eq!(t.search(Color::Green, [FAR_M, 1.0]), (None, len));
         assert_eq!(t.search(Color::Green, [-FAR_M, 1.0]), (None, len));
