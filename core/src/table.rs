@@ -505,6 +505,32 @@ impl From<&Row> for WireRow {
     }
 }
 
+impl WireRow {
+    /// Row number `row` of a received table, if its fields are plausible.
+    fn checked(self, row: usize) -> Result<Row, WireError> {
+        let bad = |reason| WireError::BadRow { row, reason };
+        let color = Color::from_code(self.color).ok_or(bad("color is neither 0 nor 1"))?;
+        if !(self.x_m.is_finite() && self.y_m.is_finite() && self.z_m.is_finite()) {
+            return Err(bad("centre is not finite"));
+        }
+        if self.deployed > self.capacity.saturating_mul(4).max(64) || self.needed > self.capacity {
+            return Err(bad("deployed or needed inconsistent with capacity"));
+        }
+        Ok(Row {
+            occupied: self.occupied,
+            x_m: self.x_m,
+            y_m: self.y_m,
+            z_m: self.z_m,
+            capacity: self.capacity,
+            deployed: self.deployed,
+            needed: self.needed,
+            hops: self.hops,
+            time: self.time,
+            color,
+        })
+    }
+}
+
 /// Decode a received table's rows; any malformed input is an error, never a panic.
 pub fn decode(bytes: &[u8]) -> Result<Vec<Row>, WireError> {
     let mut rows = Vec::new();
@@ -650,27 +676,7 @@ fn decode_rows(bytes: &[u8], out: &mut Vec<Row>) -> Result<Option<Claim>, WireEr
         return Err(WireError::TooManyRows(usize::try_from(len).unwrap_or(usize::MAX)));
     }
     for row in 0..len as usize {
-        let w = wire.row()?;
-        let bad = |reason| WireError::BadRow { row, reason };
-        let color = Color::from_code(w.color).ok_or(bad("color is neither 0 nor 1"))?;
-        if !(w.x_m.is_finite() && w.y_m.is_finite() && w.z_m.is_finite()) {
-            return Err(bad("centre is not finite"));
-        }
-        if w.deployed > w.capacity.saturating_mul(4).max(64) || w.needed > w.capacity {
-            return Err(bad("deployed or needed inconsistent with capacity"));
-        }
-        out.push(Row {
-            occupied: w.occupied,
-            x_m: w.x_m,
-            y_m: w.y_m,
-            z_m: w.z_m,
-            capacity: w.capacity,
-            deployed: w.deployed,
-            needed: w.needed,
-            hops: w.hops,
-            time: w.time,
-            color,
-        });
+        out.push(wire.row()?.checked(row)?);
     }
     if !wire.bytes.is_empty() {
         return Err(WireError::Trailing(wire.bytes.len()));
@@ -1143,26 +1149,7 @@ mod tests {
             let rest = body.get(used..).unwrap_or_default();
             let (w, n): (WireRow, usize) = bincode::serde::decode_from_slice(rest, config).map_err(decode_err)?;
             used += n;
-            let bad = |reason| WireError::BadRow { row, reason };
-            let color = Color::from_code(w.color).ok_or(bad("color is neither 0 nor 1"))?;
-            if !(w.x_m.is_finite() && w.y_m.is_finite() && w.z_m.is_finite()) {
-                return Err(bad("centre is not finite"));
-            }
-            if w.deployed > w.capacity.saturating_mul(4).max(64) || w.needed > w.capacity {
-                return Err(bad("deployed or needed inconsistent with capacity"));
-            }
-            out.push(Row {
-                occupied: w.occupied,
-                x_m: w.x_m,
-                y_m: w.y_m,
-                z_m: w.z_m,
-                capacity: w.capacity,
-                deployed: w.deployed,
-                needed: w.needed,
-                hops: w.hops,
-                time: w.time,
-                color,
-            });
+            out.push(w.checked(row)?);
         }
         if used != body.len() {
             return Err(WireError::Trailing(body.len() - used));
