@@ -171,10 +171,14 @@ impl Grid {
         }
     }
 
+    /// The cell of `p`, the border cells taking what lies beyond them. A cast to `usize`
+    /// truncates towards zero and saturates (negatives and NaN to 0), which for a cell index is
+    /// the floor clamped at 0, without `f64::floor` (a call into libm on the baseline x86-64
+    /// target, 4 % of an in-process tick at ten workers).
     fn cell_of(&self, p: Vec2) -> (usize, usize) {
         let rel = (p - self.origin) / self.cell_m;
-        let cx = (rel.x.floor().max(0.0) as usize).min(self.cols - 1);
-        let cy = (rel.y.floor().max(0.0) as usize).min(self.rows - 1);
+        let cx = (rel.x as usize).min(self.cols - 1);
+        let cy = (rel.y as usize).min(self.rows - 1);
         (cx, cy)
     }
 
@@ -307,6 +311,22 @@ mod tests {
         assert_eq!(near(Vec2::new(10.4, 20.6), 0.2), vec![0]);
         assert_eq!(near(Vec2::new(13.6, 23.4), 0.2), vec![1]);
         assert_eq!(near(Vec2::new(12.0, 22.0), 0.3), vec![2]);
+    }
+
+    #[test]
+    fn a_cell_is_the_floor_of_the_offset_clamped_to_the_grid() {
+        let bounds = Rect { min: Vec2::new(-1.0, 2.0), max: Vec2::new(2.0, 4.0) };
+        let g = Grid::new(bounds, 0.5);
+        let reference = |v: f64, n: usize| (v.floor().max(0.0) as usize).min(n - 1);
+        let values = [-1e300, -3.0, -1.0, -0.75, -0.5, -0.25, -1e-9, -0.0, 0.0, 1e-9, 0.25, 0.5, 0.75, 1.0, 1.5, 1.999]
+            .into_iter()
+            .chain([2.0, 2.5, 3.0, 3.75, 4.0, 4.25, 1e300, f64::INFINITY, f64::NEG_INFINITY, f64::NAN]);
+        for x in values.clone() {
+            for y in values.clone() {
+                let rel = (Vec2::new(x, y) - bounds.min) / 0.5;
+                assert_eq!(g.cell_of(Vec2::new(x, y)), (reference(rel.x, 6), reference(rel.y, 4)), "({x}, {y})");
+            }
+        }
     }
 
     #[test]

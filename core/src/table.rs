@@ -431,23 +431,54 @@ impl Table {
 
 /// The wire encoding (`out` cleared first): magic, version, the claim (a tag byte, 0 none or
 /// 1, then its row and tick as varints), then the rows as a bincode sequence (its length, then
-/// each row, varint integers), written without building anything on the way.
+/// each row in [`WireRow`]'s field order), in bincode's standard encoding: integers as varints
+/// (below 251 a byte of their own; else a tag, 251 for two bytes, 252 four, 253 eight,
+/// little-endian), floats as their four little-endian bytes, a bool as 0 or 1, a `u8` as itself.
+/// Written by hand, byte for byte what bincode writes (tested against it), because every agent
+/// encodes its table at each flood: through bincode's serde path that was a sixth of an
+/// in-process tick at a hundred workers (`perf`).
 pub fn encode_rows(rows: &[Row], claim: Option<Claim>, out: &mut Vec<u8>) {
     out.clear();
     out.extend_from_slice(&[WIRE_MAGIC, WIRE_VERSION]);
-    let config = bincode::config::standard();
-    // Encoding plain integers and floats into a Vec cannot fail.
     match claim {
         Some(c) => {
             out.push(1);
-            let _ = bincode::encode_into_std_write(c.row, out, config);
-            let _ = bincode::encode_into_std_write(c.since, out, config);
+            put_varint(out, u64::from(c.row));
+            put_varint(out, c.since);
         }
         None => out.push(0),
     }
-    let _ = bincode::encode_into_std_write(rows.len() as u64, out, config);
+    put_varint(out, rows.len() as u64);
+    // A row is at most 1 + 3·4 + 4·3 + 9 + 1 = 35 bytes.
+    out.reserve(35 * rows.len());
     for r in rows {
-        let _ = bincode::serde::encode_into_std_write(WireRow::from(r), out, config);
+        out.push(u8::from(r.occupied));
+        for f in [r.x_m, r.y_m, r.z_m] {
+            out.extend_from_slice(&f.to_le_bytes());
+        }
+        for v in [r.capacity, r.deployed, r.needed, r.hops] {
+            put_varint(out, u64::from(v));
+        }
+        put_varint(out, r.time);
+        out.push(r.color.code());
+    }
+}
+
+/// `v` as a varint of bincode's standard encoding. The width depends on the value only, so a
+/// `u16` and a `u64` of the same value are written alike.
+#[inline(always)]
+fn put_varint(out: &mut Vec<u8>, v: u64) {
+    if v < 251 {
+        out.push(v as u8);
+    } else if v <= u64::from(u16::MAX) {
+        out.push(251);
+        out.extend_from_slice(&(v as u16).to_le_bytes());
+    } else if v <= u64::from(u32::MAX) {
+        out.push(252);
+        out.extend_from_slice(&(v as u32).to_le_bytes());
+    } else {
+        out.push(253);
+        out.extend_from_slice(&v.to_le_bytes());
     }
 }
 
@@ -551,7 +582,7 @@ pub fn decode_into(bytes: &[u8], out: &mut Vec<Row>) -> Result<Option<Claim>, Wi
 }
 
 /// The bytes of a received table, read in bincode's standard encoding (the one
-/// [`encode_rows`] writes with bincode): integers as varints (below 251 a byte of their own;
+/// [`encode_rows`] writes): integers as varints (below 251 a byte of their own;
 /// else a tag, 251 for two bytes, 252 four, 253 eight, little-endian, any of which a type too
 /// small for it refuses), floats as their four little-endian bytes, a bool as 0 or 1, a `u8` as
 /// itself. By hand, because every agent decodes every table it hears: through bincode's serde
@@ -1213,6 +1244,55 @@ mod tests {
         agree(&[good.as_slice(), &[0]].concat()).expect("a trailing byte");
     }
 
+    /// The wire encoding as it is defined: the claim's integers, then the `Vec<WireRow>`, each
+    /// through bincode (the reference [`encode_rows`] is tested against).
+    fn encode_by_bincode(rows: &[Row], claim: Option<Claim>) -> Vec<u8> {
+        let config = bincode::config::standard();
+        let mut out = vec![WIRE_MAGIC, WIRE_VERSION, u8::from(claim.is_some())];
+        if let Some(c) = claim {
+            out.extend(bincode::encode_to_vec(c.row, config).expect("encodes"));
+            out.extend(bincode::encode_to_vec(c.since, config).expect("encodes"));
+        }
+        let wire: Vec<WireRow> = rows.iter().map(WireRow::from).collect();
+        out.extend(bincode::serde::encode_to_vec(&wire, config).expect("encodes"));
+        out
+    }
+
+    /// An integer of each varint width, with the edges between widths (250/251, 2^16-1/2^16,
+    /// 2^32-1/2^32) as likely as the rest.
+    fn varint_value() -> impl proptest::strategy::Strategy<Value = u64> {
+        use proptest::prelude::*;
+        prop_oneof![
+            0u64..251,
+            251u64..=0xffff,
+            0x1_0000u64..=0xffff_ffff,
+            0x1_0000_0000u64..=u64::MAX,
+            proptest::sample::select(vec![250, 251, 0xffff, 0x1_0000, 0xffff_ffff, 0x1_0000_0000, u64::MAX]),
+        ]
+    }
+
+    /// A row with any bits in its floats and integers of every width.
+    fn any_row() -> impl proptest::strategy::Strategy<Value = Row> {
+        use proptest::prelude::*;
+        let small = || varint_value().prop_map(|v| v as u16);
+        (
+            (any::<bool>(), any::<u32>(), any::<u32>(), any::<u32>(), any::<bool>()),
+            (small(), small(), small(), small(), varint_value()),
+        )
+            .prop_map(|((occupied, x, y, z, green), (capacity, deployed, needed, hops, time))| Row {
+                occupied,
+                x_m: f32::from_bits(x),
+                y_m: f32::from_bits(y),
+                z_m: f32::from_bits(z),
+                capacity,
+                deployed,
+                needed,
+                hops,
+                time,
+                color: if green { Color::Green } else { Color::Black },
+            })
+    }
+
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(5000))]
         #[test]
@@ -1223,6 +1303,17 @@ mod tests {
         ) {
             let bytes = [vec![WIRE_MAGIC, WIRE_VERSION, claim, rows], pieces.concat()].concat();
             proptest::prop_assert_eq!(agree(&bytes), Ok(()));
+        }
+
+        #[test]
+        fn the_writer_writes_what_bincode_writes(
+            rows in proptest::collection::vec(any_row(), 0..24),
+            claim in proptest::option::of((varint_value(), varint_value())),
+        ) {
+            let claim = claim.map(|(row, since)| Claim { row: row as u16, since });
+            let mut ours = vec![9; 3];
+            encode_rows(&rows, claim, &mut ours);
+            proptest::prop_assert_eq!(ours, encode_by_bincode(&rows, claim));
         }
 
         #[test]

@@ -56,6 +56,8 @@ pub struct Heard {
 /// Both are empty between steps (so they never make two agents differ).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct LastHeard {
+    /// Every sender heard, in sender order: the length and digest of its last table and its
+    /// claim then.
     from: Vec<(AgentRef, usize, u64, Option<SpotClaim>)>,
     /// The senders heard in the last merge, with their claims, in sender order.
     #[serde(skip)]
@@ -142,17 +144,23 @@ impl LastHeard {
         }
     }
 
-    /// If `bytes` repeat what `from` sent last, its claim then.
-    fn repeat(&self, from: AgentRef, bytes: &[u8]) -> Option<Option<SpotClaim>> {
-        let d = digest(bytes);
-        self.from.iter().find(|&&(a, len, h, _)| a == from && len == bytes.len() && h == d).map(|e| e.3)
+    /// Where `from`'s entry is in `self.from` (kept in sender order, so that a swarm of a
+    /// thousand senders heard is searched in ten steps), or where it would go.
+    fn entry(&self, from: AgentRef) -> Result<usize, usize> {
+        self.from.binary_search_by(|e| e.0.cmp(&from))
     }
 
-    fn remember(&mut self, from: AgentRef, bytes: &[u8], claim: Option<SpotClaim>) {
-        let entry = (from, bytes.len(), digest(bytes), claim);
-        match self.from.iter_mut().find(|(a, ..)| *a == from) {
-            Some(e) => *e = entry,
-            None => self.from.push(entry),
+    /// If a message of `len` bytes and `digest` repeats what `from` sent last, its claim then.
+    fn repeat(&self, from: AgentRef, len: usize, digest: u64) -> Option<Option<SpotClaim>> {
+        let e = &self.from[self.entry(from).ok()?];
+        (e.1 == len && e.2 == digest).then_some(e.3)
+    }
+
+    fn remember(&mut self, from: AgentRef, len: usize, digest: u64, claim: Option<SpotClaim>) {
+        let entry = (from, len, digest, claim);
+        match self.entry(from) {
+            Ok(i) => self.from[i] = entry,
+            Err(i) => self.from.insert(i, entry),
         }
     }
 }
@@ -163,7 +171,8 @@ pub fn merge_inbox(table: &mut Table, inbox: Inbox<'_>, last: &mut LastHeard, in
     let mut heard = Heard::default();
     last.claims.clear();
     for m in inbox.iter() {
-        if let Some(claim) = last.repeat(m.from, m.bytes) {
+        let d = digest(m.bytes);
+        if let Some(claim) = last.repeat(m.from, m.bytes.len(), d) {
             heard.from_station |= m.from.role == Role::Station;
             last.claims.push((m.from, claim));
             continue;
@@ -180,7 +189,7 @@ pub fn merge_inbox(table: &mut Table, inbox: Inbox<'_>, last: &mut LastHeard, in
         last.rows = rows;
         match out {
             Some((out, claim)) => {
-                last.remember(m.from, m.bytes, claim);
+                last.remember(m.from, m.bytes.len(), d, claim);
                 last.claims.push((m.from, claim));
                 heard.added += out.added;
                 heard.replaced += out.replaced;

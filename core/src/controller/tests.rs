@@ -538,6 +538,35 @@ fn k1_the_central_station_hears_the_whole_arena_and_tells_it() {
     }
 }
 
+/// Would `last` take `bytes` from `from` for a repeat?
+fn again(last: &LastHeard, from: AgentRef, bytes: &[u8]) -> bool {
+    last.repeat(from, bytes.len(), super::digest(bytes)).is_some()
+}
+
+#[test]
+fn every_sender_of_a_crowd_heard_in_any_order_is_remembered_as_itself() {
+    // Forty senders of every role, first heard in a scrambled order (the entries are kept in
+    // sender order and searched by halves: an entry filed in the wrong place is not found).
+    let mut senders: Vec<AgentRef> = (1..=40u16)
+        .map(|k| AgentRef { role: [Role::Worker, Role::Courier, Role::Station][usize::from(k % 3)], id: k * 7 % 41 })
+        .collect();
+    senders.rotate_left(13);
+    senders.swap(0, 29);
+    let table = |k: usize| table_of(&[green(0.1 * k as f64, 1.0, 0, k as u64)]).encode();
+    let mut last = LastHeard::default();
+    let (mut mine, mut invalid) = (Table::new(), 0);
+    for (k, &from) in senders.iter().enumerate() {
+        let d = Delivery { messages: vec![Message { from, bytes: table(k) }], inbox: vec![vec![0]] };
+        merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
+    }
+    for (k, &from) in senders.iter().enumerate() {
+        assert!(again(&last, from, &table(k)), "{from} sent table {k}");
+        assert!(!again(&last, from, &table(k + 1)), "{from} did not send table {}", k + 1);
+    }
+    assert!(!again(&last, AgentRef { role: Role::Worker, id: 999 }, &table(0)), "never heard");
+    assert_eq!(invalid, 0);
+}
+
 #[test]
 fn a_repeated_table_is_skipped_but_still_tells_who_sent_it_and_its_claim() {
     let spot = table_of(&[green(1.5, 1.5, 0, 0)]);
@@ -556,17 +585,17 @@ fn a_repeated_table_is_skipped_but_still_tells_who_sent_it_and_its_claim() {
     assert_eq!((last.claims()[0].0, claim.since, claim.color), (worker, 33, Color::Green));
     // The same bytes again, each sender alone: remembered (no decode), the claim still known,
     // and only the station counts as a station.
-    assert!(last.repeat(worker, &claimed.bytes).is_some(), "remembered");
-    assert!(last.repeat(station, &claimed.bytes).is_none(), "per sender");
+    assert!(again(&last, worker, &claimed.bytes), "remembered");
+    assert!(!again(&last, station, &claimed.bytes), "per sender");
     // Only the same bytes: one byte changed anywhere, a byte fewer or one more is news.
     for i in 0..claimed.bytes.len() {
         let mut other = claimed.bytes.clone();
         other[i] ^= 1;
-        assert!(last.repeat(worker, &other).is_none(), "byte {i} changed");
+        assert!(!again(&last, worker, &other), "byte {i} changed");
     }
     let n = claimed.bytes.len();
-    assert!(last.repeat(worker, &claimed.bytes[..n - 1]).is_none(), "a byte fewer");
-    assert!(last.repeat(worker, &[claimed.bytes.as_slice(), &[0]].concat()).is_none(), "a byte more");
+    assert!(!again(&last, worker, &claimed.bytes[..n - 1]), "a byte fewer");
+    assert!(!again(&last, worker, &[claimed.bytes.as_slice(), &[0]].concat()), "a byte more");
     let d = Delivery { messages: vec![claimed.clone()], inbox: vec![vec![0]] };
     let h = merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
     assert_eq!((h.added, h.replaced, h.from_station), (0, 0, false), "a repeat from a worker");
