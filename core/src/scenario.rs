@@ -417,8 +417,8 @@ impl TripDeadline {
     }
 }
 
-/// What a planned fault kills. Ordered by role, then id.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+/// What a planned fault kills.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct AgentRef {
     pub role: Role,
     /// 1-based within the role.

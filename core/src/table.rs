@@ -118,6 +118,11 @@ pub struct Table {
     /// Where the rows' spots are, for [`Table::find`]; a function of `rows`, never serialized.
     #[serde(skip)]
     places: Places,
+    /// How many times the rows have changed (or may have): the same count means the same rows,
+    /// so that a sender whose table has not changed since its last flood need not encode it
+    /// again. Never serialized (a table read back starts a count of its own).
+    #[serde(skip)]
+    edits: u64,
 }
 
 /// How a table is serialized: its rows only.
@@ -283,6 +288,19 @@ impl Table {
     fn push(&mut self, row: Row) {
         self.places.push(self.rows.len(), &row);
         self.rows.push(row);
+        self.edits += 1;
+    }
+
+    /// Changes to the rows so far: the rows are the same as long as this is (see `edits`).
+    pub fn edits(&self) -> u64 {
+        self.edits
+    }
+
+    /// Row `i`, to be changed.
+    fn edit(&mut self, i: usize) -> Option<&mut Row> {
+        let r = self.rows.get_mut(i)?;
+        self.edits += 1;
+        Some(r)
     }
 
     pub fn rows(&self) -> &[Row] {
@@ -354,7 +372,7 @@ impl Table {
 
     /// PAPER M2: a robot joins spot `i`: one more deployed, one fewer needed, time now.
     pub fn join(&mut self, i: usize, now: u64) {
-        if let Some(r) = self.rows.get_mut(i) {
+        if let Some(r) = self.edit(i) {
             r.deployed = r.deployed.saturating_add(1);
             r.needed = r.needed.saturating_sub(1);
             r.occupied = true;
@@ -364,7 +382,7 @@ impl Table {
 
     /// PAPER M2 (reading): a robot leaves spot `i`: one fewer deployed, one more needed.
     pub fn leave(&mut self, i: usize, now: u64) {
-        if let Some(r) = self.rows.get_mut(i) {
+        if let Some(r) = self.edit(i) {
             r.deployed = r.deployed.saturating_sub(1);
             r.needed = r.capacity.saturating_sub(r.deployed);
             r.occupied = r.deployed > 0;
@@ -377,8 +395,8 @@ impl Table {
     /// now, so that the truth spreads (PAPER M3). Never lowered: a robot that failed in a spot still
     /// holds its place (PAPER F1).
     pub fn count_at_least(&mut self, i: usize, deployed: u16, now: u64) {
-        if let Some(r) = self.rows.get_mut(i)
-            && deployed > r.deployed
+        if self.rows.get(i).is_some_and(|r| deployed > r.deployed)
+            && let Some(r) = self.edit(i)
         {
             r.deployed = deployed;
             r.needed = r.capacity.saturating_sub(deployed);
@@ -393,8 +411,9 @@ impl Table {
         for r in received {
             match self.find(r.color, r.center()) {
                 Some(i) => {
-                    let mine = &mut self.rows[i];
-                    if r.time > mine.time {
+                    if r.time > self.rows[i].time
+                        && let Some(mine) = self.edit(i)
+                    {
                         let hops = mine.hops.min(r.hops.saturating_add(1));
                         *mine = Row { hops, ..*r };
                         self.places.moved(i, r);

@@ -52,13 +52,14 @@ pub struct Heard {
 /// its own row), so that a repeated table still tells who works where.
 ///
 /// It also keeps the agent's radio buffers between ticks — the rows of a message being merged
-/// and the bytes of the next outgoing table — so that a steady-state tick allocates nothing.
-/// Both are empty between steps (so they never make two agents differ).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+/// and the bytes of the last outgoing table — so that a steady-state tick allocates nothing.
+/// They are not what the agent knows: two agents that heard the same are equal whatever their
+/// buffers hold.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct LastHeard {
-    /// Every sender heard, in sender order: the length and digest of its last table and its
-    /// claim then.
-    from: Vec<(AgentRef, usize, u64, Option<SpotClaim>)>,
+    /// Every sender heard, by role and id: the length and digest of its last table and its
+    /// claim then (found in one step: a thousand senders heard cost no search).
+    from: [Vec<Option<LastTable>>; 3],
     /// The senders heard in the last merge, with their claims, in sender order.
     #[serde(skip)]
     claims: Vec<(AgentRef, Option<SpotClaim>)>,
@@ -66,6 +67,33 @@ pub struct LastHeard {
     rows: Vec<crate::table::Row>,
     #[serde(skip)]
     spare: Vec<u8>,
+    /// What the message last sent holds (the table's edit count and the claim) and where it
+    /// is (the address and length of its bytes), and what `spare` holds since that very buffer
+    /// came back: an unchanged table with the same claim is the same bytes, which a flood sends
+    /// again without encoding them.
+    #[serde(skip)]
+    sending: Option<(Holds, (usize, usize))>,
+    #[serde(skip)]
+    spare_holds: Option<Holds>,
+    /// Tables encoded so far (floods that sent bytes again are not counted).
+    #[serde(skip)]
+    encoded: u64,
+    /// Debug builds encode a table sent again once more, here, and check the bytes are the same
+    /// (so that a change the edit count missed fails every test that floods).
+    #[serde(skip)]
+    check: Vec<u8>,
+}
+
+/// A sender's last table as heard: its length in bytes, its digest, and the sender's claim.
+type LastTable = (usize, u64, Option<SpotClaim>);
+
+/// What the bytes of a table sent hold: the table's edit count and the claim.
+type Holds = (u64, Option<crate::table::Claim>);
+
+impl PartialEq for LastHeard {
+    fn eq(&self, other: &Self) -> bool {
+        self.from == other.from && self.claims == other.claims
+    }
 }
 
 /// A neighbour's claim to work in a spot (see [`crate::table::Claim`]): the spot as the
@@ -114,7 +142,17 @@ impl LastHeard {
     /// (PAPER M4's flood).
     pub fn encode(&mut self, table: &Table, claim: Option<crate::table::Claim>) -> Vec<u8> {
         let mut bytes = std::mem::take(&mut self.spare);
-        table.encode_into(&mut bytes, claim);
+        let now = (table.edits(), claim);
+        if self.spare_holds.take() == Some(now) {
+            if cfg!(debug_assertions) {
+                table.encode_into(&mut self.check, claim);
+                assert_eq!(bytes, self.check, "the table changed and its edit count did not");
+            }
+        } else {
+            table.encode_into(&mut bytes, claim);
+            self.encoded += 1;
+        }
+        self.sending = Some((now, (bytes.as_ptr() as usize, bytes.len())));
         bytes
     }
 
@@ -123,10 +161,22 @@ impl LastHeard {
         &self.claims
     }
 
-    /// Room for `n` senders, so that a neighbour heard for the first time costs no allocation.
-    fn reserve_senders(&mut self, n: usize) {
-        self.from.reserve(n);
-        self.claims.reserve(n);
+    /// Room for every one of `agents` as a sender, so that a neighbour heard for the first
+    /// time costs no allocation.
+    fn reserve_senders(&mut self, agents: &[AgentRef]) {
+        for &a in agents {
+            self.slot(a);
+        }
+        self.claims.reserve(agents.len());
+    }
+
+    /// `from`'s entry, made room for.
+    fn slot(&mut self, from: AgentRef) -> &mut Option<LastTable> {
+        let (by_id, i) = (&mut self.from[from.role as usize], usize::from(from.id));
+        if by_id.len() <= i {
+            by_id.resize(i + 1, None);
+        }
+        &mut by_id[i]
     }
 
     /// Room to decode and encode tables of `rows` rows without allocating (a row is at most
@@ -134,34 +184,36 @@ impl LastHeard {
     fn reserve_rows(&mut self, rows: usize) {
         self.rows.reserve(rows);
         self.spare.reserve(16 + 40 * rows);
+        if cfg!(debug_assertions) {
+            self.check.reserve(16 + 40 * rows);
+        }
     }
 
-    /// Keep a sent message's buffer for the next flood.
-    fn recycle(&mut self, mut bytes: Vec<u8>) {
+    /// Tables encoded so far: floods that sent an unchanged table again are not counted.
+    pub fn encoded(&self) -> u64 {
+        self.encoded
+    }
+
+    /// Keep a message's buffer for the next flood, and its bytes if it is the one last sent
+    /// (a caller that put other bytes in the action, as the hostile test agent does, gets them
+    /// encoded over).
+    fn recycle(&mut self, bytes: Vec<u8>) {
+        let sent = self.sending.take();
         if bytes.capacity() > self.spare.capacity() {
-            bytes.clear();
+            let here = (bytes.as_ptr() as usize, bytes.len());
+            self.spare_holds = sent.filter(|&(_, at)| at == here).map(|(holds, _)| holds);
             self.spare = bytes;
         }
     }
 
-    /// Where `from`'s entry is in `self.from` (kept in sender order, so that a swarm of a
-    /// thousand senders heard is searched in ten steps), or where it would go.
-    fn entry(&self, from: AgentRef) -> Result<usize, usize> {
-        self.from.binary_search_by(|e| e.0.cmp(&from))
-    }
-
     /// If a message of `len` bytes and `digest` repeats what `from` sent last, its claim then.
     fn repeat(&self, from: AgentRef, len: usize, digest: u64) -> Option<Option<SpotClaim>> {
-        let e = &self.from[self.entry(from).ok()?];
-        (e.1 == len && e.2 == digest).then_some(e.3)
+        let &(l, d, claim) = self.from[from.role as usize].get(usize::from(from.id))?.as_ref()?;
+        (l == len && d == digest).then_some(claim)
     }
 
     fn remember(&mut self, from: AgentRef, len: usize, digest: u64, claim: Option<SpotClaim>) {
-        let entry = (from, len, digest, claim);
-        match self.entry(from) {
-            Ok(i) => self.from[i] = entry,
-            Err(i) => self.from.insert(i, entry),
-        }
+        *self.slot(from) = Some((len, digest, claim));
     }
 }
 
@@ -232,7 +284,7 @@ impl Agent {
             ))),
             Role::Station => Agent::Station(Box::new(Station::new(agent.id, scenario.radio.flood_period_ticks))),
         };
-        a.heard_mut().reserve_senders(scenario.agent_list(method).len());
+        a.heard_mut().reserve_senders(&scenario.agent_list(method));
         // Every spot of the arena, and as many again for estimates a robot takes for others.
         a.table_mut().reserve(2 * scenario.spots.len());
         a.heard_mut().reserve_rows(2 * scenario.spots.len());

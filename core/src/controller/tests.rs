@@ -538,6 +538,58 @@ fn k1_the_central_station_hears_the_whole_arena_and_tells_it() {
     }
 }
 
+#[test]
+fn m4_an_unchanged_table_is_flooded_again_without_encoding_and_every_change_is_encoded() {
+    use crate::table::Claim;
+    let mut t = table_of(&[green(1.5, 1.5, 0, 0), black(0.5, 0.5, 0, 0)]);
+    let mut last = LastHeard::default();
+    // One flood: the bytes must be the table's encoding; the buffer comes back as it does
+    // after a step. Returns how many tables were encoded so far.
+    let flood = |last: &mut LastHeard, t: &Table, claim: Option<Claim>, back: bool| {
+        let bytes = last.encode(t, claim);
+        let mut fresh = Vec::new();
+        t.encode_into(&mut fresh, claim);
+        assert_eq!(bytes, fresh, "the flood of {claim:?} sends the table as it is");
+        if back {
+            last.recycle(bytes);
+        }
+        last.encoded()
+    };
+    assert_eq!(flood(&mut last, &t, None, true), 1);
+    assert_eq!(flood(&mut last, &t, None, true), 1, "unchanged: sent again");
+    let claim = Some(Claim { row: 1, since: 4 });
+    assert_eq!(flood(&mut last, &t, claim, true), 2, "a claim is news");
+    assert_eq!(flood(&mut last, &t, claim, true), 2);
+    assert_eq!(flood(&mut last, &t, Some(Claim { row: 1, since: 5 }), true), 3, "so is its time");
+    assert_eq!(flood(&mut last, &t, None, true), 4, "and its end");
+    // Every change of a row, each encoded once.
+    let changes: [&dyn Fn(&mut Table); 6] = [
+        &|t| t.join(0, 5),
+        &|t| t.leave(0, 6),
+        &|t| t.count_at_least(1, 2, 7),
+        &|t| assert!(t.merge(&[green(1.5, 1.5, 3, 8)]).changed()),
+        &|t| assert!(t.merge(&[green(2.5, 1.5, 1, 9)]).changed()),
+        &|t| assert!(t.discover(black(2.5, 2.5, 0, 10)).is_some()),
+    ];
+    for (k, change) in changes.iter().enumerate() {
+        change(&mut t);
+        assert_eq!(flood(&mut last, &t, None, true), 5 + k as u64, "change {k}");
+        assert_eq!(flood(&mut last, &t, None, true), 5 + k as u64, "change {k}, again");
+    }
+    // A message that never came back: its buffer is gone, so the next flood encodes.
+    assert_eq!(flood(&mut last, &t, None, false), 10);
+    assert_eq!(flood(&mut last, &t, None, true), 11);
+    assert_eq!(flood(&mut last, &t, None, true), 11);
+    // Other bytes in the action where the message was (the hostile test agent's): encoded over.
+    let _ = last.encode(&t, None);
+    last.recycle(vec![0xAB; 4096]);
+    assert_eq!(flood(&mut last, &t, None, true), 12, "a buffer that is not the message sent");
+    let mut same_place = last.encode(&t, None);
+    same_place.truncate(3);
+    last.recycle(same_place);
+    assert_eq!(flood(&mut last, &t, None, true), 13, "the message sent, cut short");
+}
+
 /// Would `last` take `bytes` from `from` for a repeat?
 fn again(last: &LastHeard, from: AgentRef, bytes: &[u8]) -> bool {
     last.repeat(from, bytes.len(), super::digest(bytes)).is_some()
@@ -545,11 +597,11 @@ fn again(last: &LastHeard, from: AgentRef, bytes: &[u8]) -> bool {
 
 #[test]
 fn every_sender_of_a_crowd_heard_in_any_order_is_remembered_as_itself() {
-    // Forty senders of every role, first heard in a scrambled order (the entries are kept in
-    // sender order and searched by halves: an entry filed in the wrong place is not found).
-    let mut senders: Vec<AgentRef> = (1..=40u16)
-        .map(|k| AgentRef { role: [Role::Worker, Role::Courier, Role::Station][usize::from(k % 3)], id: k * 7 % 41 })
-        .collect();
+    // Forty-two senders, fourteen ids each in every role, first heard in a scrambled order (an
+    // entry filed under another sender's role or id is found for the wrong sender).
+    let roles = [Role::Worker, Role::Courier, Role::Station];
+    let mut senders: Vec<AgentRef> =
+        (0..42u16).map(|k| AgentRef { role: roles[usize::from(k % 3)], id: 1 + k * 5 % 14 }).collect();
     senders.rotate_left(13);
     senders.swap(0, 29);
     let table = |k: usize| table_of(&[green(0.1 * k as f64, 1.0, 0, k as u64)]).encode();
