@@ -10,7 +10,7 @@
 //! agents   per agent, AGENT_REC bytes: proximity 8 x f64 | gps 2 x f64 | compass f64 | energy f64 |
 //!          ground u8 (0 none, 1 black, 2 green) | alive u8 | 0 u16 | inbox start u32 | inbox len u32 | 0 u32
 //! inboxes  u32 message indices, each agent's run in sender order
-//! messages per message: role u8 | 0 u8 | id u16 | offset u32 | len u32
+//! messages per message: role u8 | 0 u8 | id u16 | offset u32 | len u32 | digest u64 (of the payload)
 //! bytes    the payloads
 //! ```
 //! Action: `tick u64 | left f64 | right f64 | status u8 | found u8 | invalid u16 | len u32 (u32::MAX: none) | color u32 (0 none, 1 + code) | trip u8 (0 none, 1 spot, 2 charger, 3 station) | abandon u8 (0 none, 1 redirected, 2 deadline) | 0 u16 | goal x f64 | goal y f64 | payload`.
@@ -20,8 +20,9 @@ use chapar_core::world::{Abandon, Action, InboxSource, MsgRef, Sensors, Status, 
 
 pub const FRAME_MAGIC: u32 = 0x4348_4652;
 /// The version of the whole protocol (frame, action, hello; `docs/protocol.md`). Version 1 had
-/// no hello layout of its own; 2 added it and the trip in the action.
-pub const PROTOCOL_VERSION: u16 = 2;
+/// no hello layout of its own; 2 added it and the trip in the action; 3 the world's digest of
+/// each message in its record.
+pub const PROTOCOL_VERSION: u16 = 3;
 /// The frame header's version field: the protocol's.
 pub const FRAME_VERSION: u16 = PROTOCOL_VERSION;
 /// An agent's start-up hello: `HELLO_TICK u64 | HELLO_MAGIC u32 | protocol version u16 | 0 u16`.
@@ -31,7 +32,7 @@ pub const HELLO_MAGIC: u32 = 0x4f4c_4548;
 pub const HELLO_LEN: usize = 16;
 pub const HEADER: usize = 32;
 pub const AGENT_REC: usize = 120;
-pub const MSG_REC: usize = 12;
+pub const MSG_REC: usize = 20;
 pub const ACTION_HEADER: usize = 56;
 /// The tick an agent puts in its start-up "hello".
 pub const HELLO_TICK: u64 = u64::MAX;
@@ -177,6 +178,7 @@ impl FrameLayout for FrameParts<'_> {
             put_u16(buf, at + 2, msg.from.id);
             put_u32(buf, at + 4, off as u32);
             put_u32(buf, at + 8, msg.bytes.len() as u32);
+            put_u64(buf, at + 12, msg.digest);
             buf[off..off + msg.bytes.len()].copy_from_slice(&msg.bytes);
             off += msg.bytes.len();
         }
@@ -303,7 +305,7 @@ impl<'a> FrameInbox<'a> {
         let off = get_u32(self.buf, m + 4)? as usize;
         let n = get_u32(self.buf, m + 8)? as usize;
         let bytes = off.checked_add(n).and_then(|e| self.buf.get(off..e)).ok_or(WireError::Bounds("payload"))?;
-        Ok(MsgRef { from: AgentRef { role, id }, bytes })
+        Ok(MsgRef { from: AgentRef { role, id }, bytes, digest: get_u64(self.buf, m + 12)? })
     }
 }
 
@@ -313,7 +315,7 @@ impl InboxSource for FrameInbox<'_> {
     }
     fn message(&self, k: usize) -> MsgRef<'_> {
         // Every entry was checked when the inbox was made; an empty message is unreachable.
-        self.entry(k).unwrap_or(MsgRef { from: AgentRef { role: Role::Worker, id: 0 }, bytes: &[] })
+        self.entry(k).unwrap_or(MsgRef { from: AgentRef { role: Role::Worker, id: 0 }, bytes: &[], digest: 0 })
     }
 }
 
@@ -481,10 +483,7 @@ mod tests {
         let alive = [true, false, true];
         let from = |id| AgentRef { role: Role::Worker, id };
         let delivery = Delivery {
-            messages: vec![
-                Message { from: from(1), bytes: b"abc".to_vec() },
-                Message { from: from(3), bytes: b"zz".to_vec() },
-            ],
+            messages: vec![Message::new(from(1), b"abc".to_vec()), Message::new(from(3), b"zz".to_vec())],
             inbox: vec![vec![1], vec![], vec![0, 1]],
         };
         let parts = FrameParts { tick: 7, over: false, sensors: &s, alive: &alive, delivery: &delivery };
@@ -497,8 +496,14 @@ mod tests {
             assert_eq!(v.alive(i).expect("alive"), alive[i]);
         }
         let inbox = v.inbox(2).expect("inbox");
-        let got: Vec<(u16, Vec<u8>)> = Inbox::new(&inbox).iter().map(|m| (m.from.id, m.bytes.to_vec())).collect();
-        assert_eq!(got, vec![(1, b"abc".to_vec()), (3, b"zz".to_vec())]);
+        let got: Vec<(u16, Vec<u8>, u64)> =
+            Inbox::new(&inbox).iter().map(|m| (m.from.id, m.bytes.to_vec(), m.digest)).collect();
+        let d = chapar_core::radio::digest;
+        assert_eq!(
+            got,
+            vec![(1, b"abc".to_vec(), d(b"abc")), (3, b"zz".to_vec(), d(b"zz"))],
+            "the world's digests too"
+        );
         assert_eq!(v.inbox(1).expect("inbox").count(), 0);
         assert!(v.inbox(3).is_err());
     }
@@ -511,16 +516,16 @@ mod tests {
         let alive = [true, true];
         let delivery = Delivery {
             messages: vec![
-                Message { from: AgentRef { role: Role::Courier, id: 4 }, bytes: b"hello".to_vec() },
-                Message { from: AgentRef { role: Role::Station, id: 2 }, bytes: b"xyz".to_vec() },
-                Message { from: AgentRef { role: Role::Worker, id: 0 }, bytes: Vec::new() },
+                Message::new(AgentRef { role: Role::Courier, id: 4 }, b"hello".to_vec()),
+                Message::new(AgentRef { role: Role::Station, id: 2 }, b"xyz".to_vec()),
+                Message::new(AgentRef { role: Role::Worker, id: 0 }, Vec::new()),
             ],
             inbox: vec![vec![0, 1, 2], vec![1]],
         };
         let parts = FrameParts { tick: 3, over: true, sensors: &s, alive: &alive, delivery: &delivery };
         assert!(!parts.is_empty());
         assert_eq!(parts.len(), HEADER + 2 * AGENT_REC + 4 * 4 + 3 * MSG_REC + 8);
-        assert_eq!(parts.len(), 32 + 240 + 16 + 36 + 8);
+        assert_eq!(parts.len(), 32 + 240 + 16 + 60 + 8);
         let mut buf = vec![0u8; parts.len()];
         parts.write(&mut buf);
         let v = FrameView::parse(&buf).expect("parses");
@@ -538,7 +543,7 @@ mod tests {
         let mut buf = [0u8; HELLO_LEN];
         write_hello(&mut buf, PROTOCOL_VERSION, HELLO_WAKE_PAGE);
         assert_eq!(read_hello(&buf), Some(Ok(Hello { version: PROTOCOL_VERSION, flags: HELLO_WAKE_PAGE })));
-        assert_eq!(&buf[12..], &[2, 0, 1, 0], "version, then flags, little-endian");
+        assert_eq!(&buf[12..], &[3, 0, 1, 0], "version, then flags, little-endian");
         put_u16(&mut buf, 12, 7);
         assert_eq!(
             read_hello(&buf),

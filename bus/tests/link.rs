@@ -97,8 +97,7 @@ fn frames_that_outgrow_their_samples_reach_every_agent_whole() {
     for (tick, &size) in sizes.iter().enumerate() {
         let tick = tick as u64;
         // Agent 1 hears the message of each other agent; the others hear agent 1's.
-        let messages =
-            (0..n).map(|k| Message { from: all[k], bytes: vec![(tick as u8) * 10 + k as u8; size] }).collect();
+        let messages = (0..n).map(|k| Message::new(all[k], vec![(tick as u8) * 10 + k as u8; size])).collect();
         let inbox = vec![vec![1, 2], vec![0], vec![0]];
         let delivery = Delivery { messages, inbox };
         let all_sensors: Vec<_> = (0..n).map(|_| sensors(tick)).collect();

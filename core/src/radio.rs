@@ -13,6 +13,40 @@ use serde::{Deserialize, Serialize};
 use crate::geometry::{Grid, Rect, Vec2};
 use crate::rng::Rng;
 
+/// A digest of the bytes: four lanes, each taking every fourth little-endian word of the bytes
+/// by the multiply-rotate step of rustc's FxHash, folded into one by the same step, then the
+/// words of a tail shorter than four words (the last padded with zeros). Deterministic on every
+/// platform, and each step a bijection of the state for a given word and of the word for a
+/// given state, so two messages of one length that differ in a single word never collide.
+/// The world takes it of every message once, as the message goes out, and every receiver reads
+/// it with the message ([`crate::world::MsgRef`]; in an agent process, from the frame): by it a
+/// receiver tells a table it has merged before (`controller::LastHeard`). Each receiver hashing
+/// each table it heard was most of an in-process tick at 100 workers byte by byte (FNV-1a), a
+/// fifth with one lane of words, a sixth with four.
+pub fn digest(bytes: &[u8]) -> u64 {
+    const K: u64 = 0xf135_7aea_2e62_a9c5;
+    let step = |h: u64, w: u64| (h.rotate_left(26) ^ w).wrapping_mul(K);
+    let word = |c: &[u8]| u64::from_le_bytes(c.try_into().unwrap_or([0; 8]));
+    let mut lanes: [u64; 4] =
+        [0x243f_6a88_85a3_08d3, 0x1319_8a2e_0370_7344, 0xa409_3822_299f_31d0, 0x082e_fa98_ec4e_6c89];
+    let mut blocks = bytes.chunks_exact(32);
+    for b in blocks.by_ref() {
+        for (k, lane) in lanes.iter_mut().enumerate() {
+            *lane = step(*lane, word(&b[8 * k..8 * k + 8]));
+        }
+    }
+    let mut h = lanes[1..].iter().fold(lanes[0], |h, &l| step(h, l));
+    let mut words = blocks.remainder().chunks_exact(8);
+    h = words.by_ref().fold(h, |h, w| step(h, word(w)));
+    let tail = words.remainder();
+    if !tail.is_empty() {
+        let mut last = [0u8; 8];
+        last[..tail.len()].copy_from_slice(tail);
+        h = step(h, u64::from_le_bytes(last));
+    }
+    h
+}
+
 /// Counters of everything the medium did, for the result JSON.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RadioCounters {

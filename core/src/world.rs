@@ -183,11 +183,20 @@ pub struct Sensors {
     pub energy_ticks: f64,
 }
 
-/// A message in flight: who sent it (fixed by the world, never by the payload) and its bytes.
+/// A message in flight: who sent it (fixed by the world, never by the payload), its bytes, and
+/// their [`crate::radio::digest`] (taken by the world once, for all receivers).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Message {
     pub from: AgentRef,
     pub bytes: Vec<u8>,
+    pub digest: u64,
+}
+
+impl Message {
+    pub fn new(from: AgentRef, bytes: Vec<u8>) -> Self {
+        let digest = crate::radio::digest(&bytes);
+        Message { from, bytes, digest }
+    }
 }
 
 /// The radio traffic of one tick: each message once, and per receiver the indices of the
@@ -205,12 +214,14 @@ impl Delivery {
     }
 }
 
-/// A message as a controller reads it: who sent it, and the bytes, wherever they live (a
-/// [`Delivery`] in process, a shared-memory frame in an agent process).
+/// A message as a controller reads it: who sent it, the bytes, wherever they live (a
+/// [`Delivery`] in process, a shared-memory frame in an agent process), and the world's
+/// [`crate::radio::digest`] of them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MsgRef<'a> {
     pub from: AgentRef,
     pub bytes: &'a [u8],
+    pub digest: u64,
 }
 
 /// Where an inbox's messages come from.
@@ -239,7 +250,7 @@ impl InboxSource for DeliveryInbox<'_> {
     }
     fn message(&self, k: usize) -> MsgRef<'_> {
         let m = &self.messages[self.indices[k] as usize];
-        MsgRef { from: m.from, bytes: &m.bytes }
+        MsgRef { from: m.from, bytes: &m.bytes, digest: m.digest }
     }
 }
 
@@ -958,7 +969,8 @@ impl World {
                 let mut bytes = spare.pop().unwrap_or_default();
                 bytes.clear();
                 bytes.extend_from_slice(payload);
-                delivery.messages.push(Message { from: info[from].agent, bytes });
+                let digest = crate::radio::digest(&bytes);
+                delivery.messages.push(Message { from: info[from].agent, bytes, digest });
                 (delivery.messages.len() - 1) as u32
             });
             delivery.inbox[rx as usize].push(slot);

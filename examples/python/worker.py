@@ -17,10 +17,10 @@ import sys
 
 import iceoryx2 as iox2
 
-PROTOCOL = 2
+PROTOCOL = 3
 FRAME_MAGIC, HELLO_MAGIC = 0x43484652, 0x4F4C4548
 HELLO_TICK, BYE_TICK = 2**64 - 1, 2**64 - 2
-HEADER, AGENT_REC, MSG_REC = 32, 120, 12
+HEADER, AGENT_REC, MSG_REC = 32, 120, 20
 WORKING, FORAGING = 2, 0
 COLOR_CODE = {"black": 0, "green": 1}  # PAPER M1; the frame's ground byte is 1 + code
 

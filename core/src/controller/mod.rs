@@ -41,7 +41,7 @@ pub struct Heard {
 }
 
 /// The last table each neighbour sent us, as a digest (its length and a 64-bit hash of its
-/// bytes, [`digest`]). Merging a table a second time changes nothing (PAPER M3: its missing rows were
+/// bytes, [`crate::radio::digest`], which the world takes once for all receivers). Merging a table a second time changes nothing (PAPER M3: its missing rows were
 /// appended the first time, rows are never removed, and no row of it is newer than ours any
 /// more), so a payload with the same digest from the same sender is skipped without decoding
 /// it. Only payloads that decoded are remembered. (Two different tables from one sender with
@@ -103,38 +103,6 @@ pub struct SpotClaim {
     pub color: crate::scenario::Color,
     pub center: [f64; 2],
     pub since: u64,
-}
-
-/// A digest of the bytes: four lanes, each taking every fourth little-endian word of the bytes
-/// by the multiply-rotate step of rustc's FxHash, folded into one by the same step, then the
-/// words of a tail shorter than four words (the last padded with zeros). Deterministic on every
-/// platform, and each step a bijection of the state for a given word and of the word for a
-/// given state, so two messages of one length that differ in a single word never collide.
-/// Every agent hashes every table it hears: byte by byte (FNV-1a) that was most of an
-/// in-process tick at 100 workers, and one lane of words still a fifth (each step waits for
-/// the one before; four lanes run side by side).
-fn digest(bytes: &[u8]) -> u64 {
-    const K: u64 = 0xf135_7aea_2e62_a9c5;
-    let step = |h: u64, w: u64| (h.rotate_left(26) ^ w).wrapping_mul(K);
-    let word = |c: &[u8]| u64::from_le_bytes(c.try_into().unwrap_or([0; 8]));
-    let mut lanes: [u64; 4] =
-        [0x243f_6a88_85a3_08d3, 0x1319_8a2e_0370_7344, 0xa409_3822_299f_31d0, 0x082e_fa98_ec4e_6c89];
-    let mut blocks = bytes.chunks_exact(32);
-    for b in blocks.by_ref() {
-        for (k, lane) in lanes.iter_mut().enumerate() {
-            *lane = step(*lane, word(&b[8 * k..8 * k + 8]));
-        }
-    }
-    let mut h = lanes[1..].iter().fold(lanes[0], |h, &l| step(h, l));
-    let mut words = blocks.remainder().chunks_exact(8);
-    h = words.by_ref().fold(h, |h, w| step(h, word(w)));
-    let tail = words.remainder();
-    if !tail.is_empty() {
-        let mut last = [0u8; 8];
-        last[..tail.len()].copy_from_slice(tail);
-        h = step(h, u64::from_le_bytes(last));
-    }
-    h
 }
 
 impl LastHeard {
@@ -223,7 +191,7 @@ pub fn merge_inbox(table: &mut Table, inbox: Inbox<'_>, last: &mut LastHeard, in
     let mut heard = Heard::default();
     last.claims.clear();
     for m in inbox.iter() {
-        let d = digest(m.bytes);
+        let d = m.digest;
         if let Some(claim) = last.repeat(m.from, m.bytes.len(), d) {
             heard.from_station |= m.from.role == Role::Station;
             last.claims.push((m.from, claim));

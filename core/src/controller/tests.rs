@@ -125,7 +125,7 @@ fn sensors(tick: u64, pos: [f64; 2]) -> Sensors {
 
 fn delivery_of(tables: &[(AgentRef, &Table)]) -> Delivery {
     Delivery {
-        messages: tables.iter().map(|(from, t)| Message { from: *from, bytes: t.encode() }).collect(),
+        messages: tables.iter().map(|(from, t)| Message::new(*from, t.encode())).collect(),
         inbox: vec![(0..tables.len() as u32).collect()],
     }
 }
@@ -592,7 +592,7 @@ fn m4_an_unchanged_table_is_flooded_again_without_encoding_and_every_change_is_e
 
 /// Would `last` take `bytes` from `from` for a repeat?
 fn again(last: &LastHeard, from: AgentRef, bytes: &[u8]) -> bool {
-    last.repeat(from, bytes.len(), super::digest(bytes)).is_some()
+    last.repeat(from, bytes.len(), crate::radio::digest(bytes)).is_some()
 }
 
 #[test]
@@ -608,7 +608,7 @@ fn every_sender_of_a_crowd_heard_in_any_order_is_remembered_as_itself() {
     let mut last = LastHeard::default();
     let (mut mine, mut invalid) = (Table::new(), 0);
     for (k, &from) in senders.iter().enumerate() {
-        let d = Delivery { messages: vec![Message { from, bytes: table(k) }], inbox: vec![vec![0]] };
+        let d = Delivery { messages: vec![Message::new(from, table(k))], inbox: vec![vec![0]] };
         merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
     }
     for (k, &from) in senders.iter().enumerate() {
@@ -629,7 +629,7 @@ fn a_repeated_table_is_skipped_but_still_tells_who_sent_it_and_its_claim() {
     let mut mine = Table::new();
     let mut invalid = 0;
     let claimed = claim_from(4, &spot, 0, 33);
-    let from_station = Message { from: station, bytes: two.encode() };
+    let from_station = Message::new(station, two.encode());
     let d = Delivery { messages: vec![claimed.clone(), from_station.clone()], inbox: vec![vec![0, 1]] };
     let h = merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
     assert_eq!((h.added, h.replaced, h.from_station), (2, 0, true));
@@ -659,7 +659,7 @@ fn a_repeated_table_is_skipped_but_still_tells_who_sent_it_and_its_claim() {
     );
     // A newer state of a known row is a replacement, and counted as one (K1 rebroadcasts on it).
     let newer = table_of(&[Row { deployed: 2, needed: 1, occupied: true, ..green(1.5, 1.5, 0, 50) }]);
-    let d = Delivery { messages: vec![Message { from: worker, bytes: newer.encode() }], inbox: vec![vec![0]] };
+    let d = Delivery { messages: vec![Message::new(worker, newer.encode())], inbox: vec![vec![0]] };
     let h = merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
     assert_eq!((h.added, h.replaced), (0, 1));
     assert_eq!(invalid, 0);
@@ -682,7 +682,7 @@ fn undecodable_payloads_are_counted_not_fatal() {
     let sc = scenario(ONE_SPOT);
     let mut w = Worker::new(worker_params(&sc, Method::STATIC), Color::Green, Rng::stream(1, 2, 3));
     let d = Delivery {
-        messages: vec![Message { from: AgentRef { role: Role::Worker, id: 2 }, bytes: vec![1, 2, 3] }],
+        messages: vec![Message::new(AgentRef { role: Role::Worker, id: 2 }, vec![1, 2, 3])],
         inbox: vec![vec![0]],
     };
     let a = w.step(&sensors(0, [2.5, 2.5]), d.source(0).inbox());
@@ -784,7 +784,7 @@ fn w3_a_recharge_lasts_as_long_as_the_missing_energy_takes_at_the_charger_rate()
 fn claim_from(id: u16, t: &Table, row: u16, since: u64) -> Message {
     let mut bytes = Vec::new();
     t.encode_into(&mut bytes, Some(crate::table::Claim { row, since }));
-    Message { from: AgentRef { role: Role::Worker, id }, bytes }
+    Message::new(AgentRef { role: Role::Worker, id }, bytes)
 }
 
 /// Six workers, the one green spot of ONE_SPOT (3 places) at (1.5, 1.5), no threshold soon.
@@ -1247,7 +1247,7 @@ fn m2_a_survey_blocked_ahead_gives_up_at_its_fourth_blocked_tick() {
 
 #[test]
 fn a_digest_is_fixed_by_the_bytes_and_moves_with_any_one_of_them() {
-    use super::digest;
+    use crate::radio::digest;
     // The same on every machine: the value of a fixed input is part of the definition. 75
     // bytes: two blocks of four lanes, a word, and a tail of three.
     let bytes: Vec<u8> = (0u8..75).collect();

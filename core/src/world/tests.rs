@@ -487,7 +487,7 @@ fn codes_read_back_as_written() {
 fn an_inbox_counts_and_shows_its_messages() {
     let from = |id| AgentRef { role: Role::Worker, id };
     let d = Delivery {
-        messages: vec![Message { from: from(1), bytes: vec![1] }, Message { from: from(2), bytes: vec![2, 3] }],
+        messages: vec![Message::new(from(1), vec![1]), Message::new(from(2), vec![2, 3])],
         inbox: vec![vec![0, 1], vec![]],
     };
     let (two, none) = (d.source(0), d.source(1));
