@@ -375,6 +375,13 @@ pub struct WorldCounters {
 #[derive(Debug, Clone)]
 struct Stepper {
     grid: Grid,
+    /// The grid holds the bodies where they are now (built for this tick's sensing, and no body
+    /// has moved since): the physics of the tick need not build it again.
+    grid_fresh: bool,
+    /// Per body, a heading and its sine and cosine, taken by the physics at the end of a
+    /// sub-step's arc: the next sub-step (and the next sensing) starts from that heading and
+    /// reads them here instead of calling libm again.
+    trig: Vec<(f64, f64, f64)>,
     blocked: Vec<bool>,
     nodes: Vec<Node>,
     offers: Vec<Offer>,
@@ -507,6 +514,8 @@ impl World {
         let n = info.len();
         let stepper = Stepper {
             grid: Grid::new(sc.arena, 4.0 * sc.robot.radius_m),
+            grid_fresh: false,
+            trig: vec![(f64::NAN, 0.0, 0.0); n],
             blocked: vec![false; n],
             nodes: Vec::with_capacity(n),
             offers: Vec::with_capacity(n),
@@ -591,6 +600,7 @@ impl World {
         if let Some(b) = self.bodies.get_mut(agent) {
             b.pos = pos;
             b.heading = heading;
+            self.stepper.grid_fresh = false;
         }
     }
 
@@ -705,6 +715,17 @@ impl World {
     fn rebuild_grid(&mut self) {
         let bodies = self.bodies.iter().enumerate();
         self.stepper.grid.rebuild(bodies.filter(|(_, b)| b.solid).map(|(i, b)| (i as u32, b.pos)));
+        self.stepper.grid_fresh = true;
+    }
+
+    /// The sine and cosine of body `i`'s heading: those the physics took, if the heading is
+    /// the one it took them of (bit for bit), else libm's.
+    fn sin_cos_heading(&self, i: usize) -> (f64, f64) {
+        let h = self.bodies[i].heading;
+        match self.stepper.trig.get(i) {
+            Some(&(of, s, c)) if of.to_bits() == h.to_bits() => (s, c),
+            _ => h.sin_cos(),
+        }
     }
 
     fn sense(&self, i: usize) -> Sensors {
@@ -733,7 +754,7 @@ impl World {
                 || sc.arena.max.x - b.pos.x < reach
                 || b.pos.y - sc.arena.min.y < reach
                 || sc.arena.max.y - b.pos.y < reach;
-            let (sin_h, cos_h) = b.heading.sin_cos();
+            let (sin_h, cos_h) = self.sin_cos_heading(i);
             for (k, (sin_a, cos_a)) in PROXIMITY_SIN_COS.iter().enumerate() {
                 // The sensor's direction: the heading rotated by the sensor's angle.
                 let dir = Vec2::new(cos_h * cos_a - sin_h * sin_a, sin_h * cos_a + cos_h * sin_a);
@@ -836,7 +857,10 @@ impl World {
             self.info.iter().map(|a| a.max_wheel_rad_s).fold(0.0, f64::max) * wheel_r * sc.framework.control_period_s;
         let inner = Rect { min: sc.arena.min + Vec2::repeat(r), max: sc.arena.max - Vec2::repeat(r) };
         self.stepper.blocked.iter_mut().for_each(|b| *b = false);
-        self.rebuild_grid();
+        if !self.stepper.grid_fresh {
+            self.rebuild_grid();
+        }
+        self.stepper.trig.resize(self.bodies.len(), (f64::NAN, 0.0, 0.0));
         for _ in 0..sc.framework.physics_substeps {
             for i in 0..self.bodies.len() {
                 let b = self.bodies[i];
@@ -846,14 +870,16 @@ impl World {
                 let v = wheel_r * (b.wheels_rad_s[0] + b.wheels_rad_s[1]) / 2.0;
                 let w = wheel_r * (b.wheels_rad_s[1] - b.wheels_rad_s[0]) / axle;
                 let dtheta = w * dt;
+                let (sin_h, cos_h) = self.sin_cos_heading(i);
                 let disp = if dtheta.abs() < 1e-9 {
-                    Vec2::new(b.heading.cos(), b.heading.sin()) * v * dt
+                    Vec2::new(cos_h, sin_h) * v * dt
                 } else {
                     let rad = v / w;
-                    Vec2::new(
-                        rad * ((b.heading + dtheta).sin() - b.heading.sin()),
-                        -rad * ((b.heading + dtheta).cos() - b.heading.cos()),
-                    )
+                    let turned = b.heading + dtheta;
+                    let (sin_t, cos_t) = turned.sin_cos();
+                    // The next sub-step starts from this heading unless wrapping moves it.
+                    self.stepper.trig[i] = (turned, sin_t, cos_t);
+                    Vec2::new(rad * (sin_t - sin_h), -rad * (cos_t - cos_h))
                 };
                 let free = |p: Vec2| self.is_free(i, p, r, &inner, max_step);
                 let target = b.pos + disp;
@@ -875,6 +901,7 @@ impl World {
                 body.heading = wrap_angle(body.heading + dtheta);
             }
         }
+        self.stepper.grid_fresh = false;
         for (i, blocked) in self.stepper.blocked.iter().enumerate() {
             if *blocked {
                 self.counters.collisions += 1;

@@ -20,8 +20,7 @@ count = 1
 }
 
 fn place(world: &mut World, i: usize, x: f64, y: f64, heading: f64) {
-    world.bodies[i].pos = Vec2::new(x, y);
-    world.bodies[i].heading = heading;
+    world.place(i, Vec2::new(x, y), heading);
 }
 
 fn drive(world: &mut World, wheels: [f64; 2], ticks: u64) {
@@ -209,6 +208,62 @@ fn no_overlap_after_10000_random_ticks_of_30_robots() {
         }
     }
     assert!(w.counters().collisions > 0, "a cluttered arena must see collisions");
+}
+
+#[test]
+fn arcs_are_integrated_exactly_as_the_formula_says_across_many_wraps_of_the_heading() {
+    // The physics keeps the sine and cosine of the heading it turned to for the next sub-step;
+    // the reference here takes them afresh every time: the same positions and headings, bit
+    // for bit, through dozens of wraps past ±π, and after a robot is put somewhere else.
+    let sc = scenario("");
+    let mut w = World::new(sc.clone(), Method::STATIC);
+    place(&mut w, 0, 1.5, 1.5, 3.0);
+    let (r, axle) = (sc.robot.wheel_radius_m, sc.robot.axle_m);
+    let dt = sc.framework.control_period_s / f64::from(sc.framework.physics_substeps);
+    let (mut pos, mut heading, mut wraps) = (Vec2::new(1.5, 1.5), 3.0, 0);
+    // (Within the battery's 1,250 ticks: a flat robot does not move.)
+    for t in 0..1200u32 {
+        if t == 700 {
+            place(&mut w, 0, 1.2, 1.7, -3.1);
+            (pos, heading) = (Vec2::new(1.2, 1.7), -3.1);
+        }
+        let wheels = if t % 50 < 40 { [0.5, 5.0] } else { [5.0, 4.0] };
+        drive(&mut w, wheels, 1);
+        for _ in 0..sc.framework.physics_substeps {
+            let (v, om) = (r * (wheels[0] + wheels[1]) / 2.0, r * (wheels[1] - wheels[0]) / axle);
+            let turned = heading + om * dt;
+            pos += Vec2::new(v / om * (turned.sin() - heading.sin()), -v / om * (turned.cos() - heading.cos()));
+            heading = wrap_angle(turned);
+            wraps += usize::from(heading != turned);
+        }
+        let b = w.bodies()[0];
+        assert_eq!((b.pos, b.heading.to_bits()), (pos, heading.to_bits()), "tick {t}");
+    }
+    assert_eq!(w.counters().collisions, 0, "the arcs stay clear of the walls");
+    assert!(wraps > 20, "{wraps} wraps");
+}
+
+#[test]
+fn the_physics_sees_a_robot_moved_after_the_sensing() {
+    // The grid of the tick's sensing serves its physics too, unless a robot was put elsewhere
+    // in between: then the moved robot is where the physics looks for it.
+    let sc = scenario("[couriers]\ncount = 1\n");
+    let mut w = World::new(sc.clone(), Method::DECENTRALIZED);
+    place(&mut w, 0, 1.0, 1.5, 0.0);
+    place(&mut w, 1, 2.5, 2.5, 0.0);
+    let mut sensors = Vec::new();
+    w.sense_all(&mut sensors);
+    place(&mut w, 1, 1.0 + 2.0 * sc.robot.radius_m + 0.01, 1.5, 0.0);
+    let actions = [Action { wheels_rad_s: [6.0, 6.0], ..Action::default() }, Action::default()];
+    w.step(&actions, &mut Delivery::default());
+    let b = w.bodies();
+    assert!(
+        (b[1].pos - b[0].pos).norm() >= 2.0 * sc.robot.radius_m - 1e-9,
+        "no overlap: {:?} {:?}",
+        b[0].pos,
+        b[1].pos
+    );
+    assert!(w.counters().collisions > 0, "the robot in the way stopped it");
 }
 
 #[test]
