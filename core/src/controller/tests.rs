@@ -590,6 +590,29 @@ fn m4_an_unchanged_table_is_flooded_again_without_encoding_and_every_change_is_e
     assert_eq!(flood(&mut last, &t, None, true), 13, "the message sent, cut short");
 }
 
+#[test]
+fn what_was_heard_makes_two_records_differ_and_their_buffers_do_not() {
+    let worker = AgentRef { role: Role::Worker, id: 4 };
+    let t = table_of(&[green(1.5, 1.5, 0, 0)]);
+    let hear = |last: &mut LastHeard, m: Message| {
+        let d = Delivery { messages: vec![m], inbox: vec![vec![0]] };
+        merge_inbox(&mut Table::new(), d.source(0).inbox(), last, &mut 0);
+    };
+    let mut a = LastHeard::default();
+    hear(&mut a, Message::new(worker, t.encode()));
+    assert_ne!(a, LastHeard::default(), "a sender heard");
+    let mut b = LastHeard::default();
+    hear(&mut b, claim_from(4, &t, 0, 9));
+    assert_ne!(a, b, "another table from the same sender");
+    let mut quiet = a.clone();
+    merge_inbox(&mut Table::new(), Inbox::EMPTY, &mut quiet, &mut 0);
+    assert_ne!(a, quiet, "the same tables remembered, nobody heard in the last merge");
+    let mut c = a.clone();
+    let _ = c.encode(&t, None);
+    c.recycle(vec![7; 64]);
+    assert_eq!(a, c, "the buffers are not what was heard");
+}
+
 /// Would `last` take `bytes` from `from` for a repeat?
 fn again(last: &LastHeard, from: AgentRef, bytes: &[u8]) -> bool {
     last.repeat(from, bytes.len(), crate::radio::digest(bytes)).is_some()
