@@ -41,9 +41,9 @@ pub struct Heard {
 }
 
 /// The last table each neighbour sent us, as a digest (its length and a 64-bit hash of its
-/// bytes, [`crate::radio::digest`], which the world takes once for all receivers). Merging a table a second time changes nothing (PAPER M3: its missing rows were
-/// appended the first time, rows are never removed, and no row of it is newer than ours any
-/// more), so a payload with the same digest from the same sender is skipped without decoding
+/// bytes, [`crate::radio::digest`], which the world takes once for all receivers). Merging a
+/// table a second time changes nothing (PAPER M3: its missing rows were appended the first
+/// time, rows are never removed, and no row of it is newer than ours any more), so a payload with the same digest from the same sender is skipped without decoding
 /// it. Only payloads that decoded are remembered. (Two different tables from one sender with
 /// the same digest would make us skip the second: a 2^-64 event, and harmless to a hostile
 /// sender, who can send garbage anyway.)
@@ -57,9 +57,13 @@ pub struct Heard {
 /// buffers hold.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct LastHeard {
-    /// Every sender heard, by role and id: the length and digest of its last table and its
-    /// claim then (found in one step: a thousand senders heard cost no search).
-    from: [Vec<Option<LastTable>>; 3],
+    /// Every sender heard ([`sender_key`]), in ascending order, so that it is found by halves
+    /// in a few cache lines: the keys apart from what they sent, which is in `last` at the same
+    /// index. Only the senders heard take room (a record per agent of the swarm would make the
+    /// swarm's memory grow with its square).
+    from: Vec<u32>,
+    /// What each of `from` sent last: the length and digest of its table and its claim then.
+    last: Vec<LastTable>,
     /// The senders heard in the last merge, with their claims, in sender order.
     #[serde(skip)]
     claims: Vec<(AgentRef, Option<SpotClaim>)>,
@@ -92,8 +96,13 @@ type Holds = (u64, Option<crate::table::Claim>);
 
 impl PartialEq for LastHeard {
     fn eq(&self, other: &Self) -> bool {
-        self.from == other.from && self.claims == other.claims
+        self.from == other.from && self.last == other.last && self.claims == other.claims
     }
+}
+
+/// A sender as one number, ordered by role, then id.
+fn sender_key(a: AgentRef) -> u32 {
+    (a.role as u32) << 16 | u32::from(a.id)
 }
 
 /// A neighbour's claim to work in a spot (see [`crate::table::Claim`]): the spot as the
@@ -132,19 +141,9 @@ impl LastHeard {
     /// Room for every one of `agents` as a sender, so that a neighbour heard for the first
     /// time costs no allocation.
     fn reserve_senders(&mut self, agents: &[AgentRef]) {
-        for &a in agents {
-            self.slot(a);
-        }
+        self.from.reserve(agents.len());
+        self.last.reserve(agents.len());
         self.claims.reserve(agents.len());
-    }
-
-    /// `from`'s entry, made room for.
-    fn slot(&mut self, from: AgentRef) -> &mut Option<LastTable> {
-        let (by_id, i) = (&mut self.from[from.role as usize], usize::from(from.id));
-        if by_id.len() <= i {
-            by_id.resize(i + 1, None);
-        }
-        &mut by_id[i]
     }
 
     /// Room to decode and encode tables of `rows` rows without allocating (a row is at most
@@ -176,12 +175,20 @@ impl LastHeard {
 
     /// If a message of `len` bytes and `digest` repeats what `from` sent last, its claim then.
     fn repeat(&self, from: AgentRef, len: usize, digest: u64) -> Option<Option<SpotClaim>> {
-        let &(l, d, claim) = self.from[from.role as usize].get(usize::from(from.id))?.as_ref()?;
+        let i = self.from.binary_search(&sender_key(from)).ok()?;
+        let (l, d, claim) = self.last[i];
         (l == len && d == digest).then_some(claim)
     }
 
     fn remember(&mut self, from: AgentRef, len: usize, digest: u64, claim: Option<SpotClaim>) {
-        *self.slot(from) = Some((len, digest, claim));
+        let key = sender_key(from);
+        match self.from.binary_search(&key) {
+            Ok(i) => self.last[i] = (len, digest, claim),
+            Err(i) => {
+                self.from.insert(i, key);
+                self.last.insert(i, (len, digest, claim));
+            }
+        }
     }
 }
 

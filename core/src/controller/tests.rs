@@ -620,8 +620,9 @@ fn again(last: &LastHeard, from: AgentRef, bytes: &[u8]) -> bool {
 
 #[test]
 fn every_sender_of_a_crowd_heard_in_any_order_is_remembered_as_itself() {
-    // Forty-two senders, fourteen ids each in every role, first heard in a scrambled order (an
-    // entry filed under another sender's role or id is found for the wrong sender).
+    // Forty-two senders, fourteen ids each in every role, first heard in a scrambled order (the
+    // senders are kept in order and found by halves: an entry filed out of order, or under
+    // another sender's role or id, is not found, or found for the wrong sender).
     let roles = [Role::Worker, Role::Courier, Role::Station];
     let mut senders: Vec<AgentRef> =
         (0..42u16).map(|k| AgentRef { role: roles[usize::from(k % 3)], id: 1 + k * 5 % 14 }).collect();
