@@ -607,6 +607,17 @@ fn what_was_heard_makes_two_records_differ_and_their_buffers_do_not() {
     let mut quiet = a.clone();
     merge_inbox(&mut Table::new(), Inbox::EMPTY, &mut quiet, &mut 0);
     assert_ne!(a, quiet, "the same tables remembered, nobody heard in the last merge");
+    // Nobody heard in the last merge by either: the senders and what they sent decide.
+    let quiet_after = |m: Message| {
+        let mut l = LastHeard::default();
+        hear(&mut l, m);
+        merge_inbox(&mut Table::new(), Inbox::EMPTY, &mut l, &mut 0);
+        l
+    };
+    let other = AgentRef { role: Role::Worker, id: 5 };
+    assert_eq!(quiet_after(Message::new(worker, t.encode())), quiet);
+    assert_ne!(quiet, quiet_after(Message::new(other, t.encode())), "the same table from another sender");
+    assert_ne!(quiet, quiet_after(claim_from(4, &t, 0, 9)), "another table from the same sender");
     let mut c = a.clone();
     let _ = c.encode(&t, None);
     c.recycle(vec![7; 64]);
