@@ -275,7 +275,10 @@ impl Agent {
     }
 
     /// [`Self::step`] into `out`, giving the controller back the buffer of the message `out`
-    /// held (the last one it sent), so that flooding allocates nothing in steady state.
+    /// held (the last one it sent), so that flooding allocates nothing in steady state. The
+    /// buffer that comes back where the last message was sent from, of its length, is taken to
+    /// hold those bytes still (an unchanged table is sent again as it is): a caller that puts
+    /// other bytes in `out.message` must put them in a buffer of its own, not in that one.
     pub fn step_into(&mut self, sensors: &Sensors, inbox: Inbox<'_>, out: &mut Action) {
         if let Some(bytes) = out.message.take() {
             self.heard_mut().recycle(bytes);
