@@ -21,6 +21,19 @@ use crate::scenario::Color;
 
 /// Two estimates of one spot are closer than this; two spots are farther apart.
 pub const MATCH_RADIUS_M: f64 = 0.15;
+/// The least number whose square root is [`MATCH_RADIUS_M`] or more: the root is correctly
+/// rounded, so never smaller for a larger number, and `s.sqrt() < MATCH_RADIUS_M` holds exactly
+/// when `s < MATCH_SQUARE_LIMIT`, for every `s` (NaN included: both false). It is the number just
+/// below `MATCH_RADIUS_M * MATCH_RADIUS_M` (tested: its root is the radius or more, the root of
+/// the number just below it is less).
+const MATCH_SQUARE_LIMIT: f64 = f64::from_bits(0x3f97_0a3d_70a3_d709);
+
+/// Is the distance whose square is `square` below [`MATCH_RADIUS_M`]? (Exactly the root's
+/// answer: see [`MATCH_SQUARE_LIMIT`].)
+fn within_match(square: f64) -> bool {
+    square < MATCH_SQUARE_LIMIT
+}
+
 /// Rows a table may hold; a received table with more is refused.
 pub const MAX_ROWS: usize = 256;
 /// Wire format: a magic byte and a version byte, then the rows.
@@ -84,8 +97,13 @@ impl Row {
     }
 
     pub fn distance_to(&self, p: [f64; 2]) -> f64 {
+        self.squared_distance_to(p).sqrt()
+    }
+
+    /// The square of [`Row::distance_to`] (its root is that distance, bit for bit).
+    fn squared_distance_to(&self, p: [f64; 2]) -> f64 {
         let c = self.center();
-        ((c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2)).sqrt()
+        (c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2)
     }
 
     /// Same spot as another estimate? (see the module docs)
@@ -98,7 +116,9 @@ impl Row {
         // farther than the radius along an axis is refused without the root: the same answer,
         // and what makes merging a table into a table of hundreds of rows affordable.
         let (dx, dy) = (f64::from(self.x_m) - center[0], f64::from(self.y_m) - center[1]);
-        dx.abs() < MATCH_RADIUS_M && dy.abs() < MATCH_RADIUS_M && self.distance_to(center) < MATCH_RADIUS_M
+        // And the root itself is not taken: the distance is below the radius exactly when its
+        // square is below `MATCH_SQUARE_LIMIT` (the root was a fifth of a merge at 1,000 workers).
+        dx.abs() < MATCH_RADIUS_M && dy.abs() < MATCH_RADIUS_M && within_match(self.squared_distance_to(center))
     }
 
     /// Does the square this row describes (side from its capacity, PAPER E2) contain `p`,
@@ -946,6 +966,35 @@ mod tests {
         let mut c = Table::new();
         c.merge(b.rows());
         assert_eq!((b.rows()[0].hops, c.rows()[0].hops), (1, 2));
+    }
+
+    #[test]
+    fn the_square_limit_is_where_the_root_reaches_the_radius() {
+        assert!(MATCH_SQUARE_LIMIT.sqrt() >= MATCH_RADIUS_M);
+        assert!(MATCH_SQUARE_LIMIT.next_down().sqrt() < MATCH_RADIUS_M);
+        // So the square decides as the root would, for every square; here around the limit, at
+        // the extremes and for points at distances about the radius in every direction.
+        let mut squares = vec![0.0, f64::MIN_POSITIVE, 1e-300, 1.0, f64::MAX, f64::INFINITY, f64::NAN];
+        let mut s = MATCH_SQUARE_LIMIT;
+        for _ in 0..64 {
+            s = s.next_down();
+        }
+        for _ in 0..128 {
+            squares.push(s);
+            s = s.next_up();
+        }
+        for s in squares {
+            assert_eq!(within_match(s), s.sqrt() < MATCH_RADIUS_M, "square {s:e}");
+        }
+        let r = row(Color::Green, 1.0, 1.0, 0);
+        let c = r.center();
+        let mut rng = crate::rng::Rng::stream(7, 0, 0);
+        for k in 0..20_000 {
+            let a = rng.range(0.0, std::f64::consts::TAU);
+            let d = MATCH_RADIUS_M * (1.0 + rng.range(-1.0, 1.0) * [1e-6, 1e-10, 1e-14, 1e-16][k % 4]);
+            let p = [c[0] + d * a.cos(), c[1] + d * a.sin()];
+            assert_eq!(r.same_spot(Color::Green, p), r.distance_to(p) < MATCH_RADIUS_M, "point {p:?}");
+        }
     }
 
     #[test]
