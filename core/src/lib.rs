@@ -20,6 +20,7 @@
 //! - [`view`]: what recordings and viewers show: the scene and a snapshot per tick.
 
 pub mod controller;
+pub mod crew;
 pub mod geometry;
 pub mod method;
 pub mod metrics;

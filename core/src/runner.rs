@@ -13,6 +13,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::controller::Agent;
+use crate::crew::{Crew, Pieces, pieces_for};
 use crate::metrics::{Detected, Detection, Recorder, RunResult};
 use crate::scenario::{Method, Scenario};
 use crate::world::{Action, Delivery, Sensors, World};
@@ -66,6 +67,12 @@ pub trait AgentSet {
     /// The run is over: show the last frame (`over`) and wait for every live agent's goodbye.
     fn finish(&mut self, _frame: &Frame<'_>) -> Result<(), Self::Error> {
         Ok(())
+    }
+
+    /// Threads of this process the world may sense on (the agents in this process); none by
+    /// default.
+    fn crew(&self) -> Option<&Crew> {
+        None
     }
 }
 
@@ -268,7 +275,10 @@ impl<A: AgentSet> Runner<A> {
 
     /// Every agent's sensors and whether it is alive, for the frame of this tick.
     fn sense(&mut self) {
-        self.world.sense_all(&mut self.sensors);
+        match self.agents.crew() {
+            Some(crew) => self.world.sense_all_on(&mut self.sensors, crew),
+            None => self.world.sense_all(&mut self.sensors),
+        }
         for (a, b) in self.alive.iter_mut().zip(self.world.bodies()) {
             *a = b.alive;
         }
@@ -285,9 +295,42 @@ impl<A: AgentSet> Runner<A> {
     }
 }
 
-/// The agents in this process: one controller each, stepped in index order.
+/// The agents in this process: one controller each, stepped in index order — or, with a
+/// [`Crew`], in pieces on several threads at once (each agent's step reads only its sensors and
+/// inbox and writes only its action, so the results are the same bit for bit).
 #[derive(Debug)]
-pub struct Controllers(pub Vec<Agent>);
+pub struct Controllers {
+    pub agents: Vec<Agent>,
+    crew: Option<Crew>,
+}
+
+/// The fewest agents a thread is handed at a time.
+const AGENTS_A_PIECE: usize = 4;
+
+impl Controllers {
+    pub fn new(agents: Vec<Agent>) -> Self {
+        Controllers { agents, crew: None }
+    }
+
+    /// Step the agents on `crew` (none: on the calling thread alone).
+    pub fn on(mut self, crew: Option<Crew>) -> Self {
+        self.crew = crew.filter(|c| c.threads() > 1);
+        self
+    }
+
+    /// Threads the agents are stepped on.
+    pub fn threads(&self) -> usize {
+        self.crew.as_ref().map_or(1, Crew::threads)
+    }
+}
+
+/// Agent `i`'s turn of a tick.
+fn step_one(frame: &Frame<'_>, i: usize, agent: &mut Agent, action: &mut Action, got: &mut bool) {
+    *got = frame.alive[i];
+    if frame.alive[i] {
+        agent.step_into(&frame.sensors[i], frame.delivery.source(i).inbox(), action);
+    }
+}
 
 impl AgentSet for Controllers {
     type Error = Infallible;
@@ -299,13 +342,32 @@ impl AgentSet for Controllers {
         got: &mut [bool],
         _until: Option<Instant>,
     ) -> Result<Answers, Infallible> {
-        for (i, agent) in self.0.iter_mut().enumerate() {
-            got[i] = frame.alive[i];
-            if frame.alive[i] {
-                agent.step_into(&frame.sensors[i], frame.delivery.source(i).inbox(), &mut actions[i]);
+        match &self.crew {
+            None => {
+                for (i, ((agent, action), g)) in self.agents.iter_mut().zip(actions.iter_mut()).zip(got).enumerate() {
+                    step_one(frame, i, agent, action, g);
+                }
+            }
+            Some(crew) => {
+                let n = self.agents.len();
+                let size = n.div_ceil(pieces_for(n, crew.threads(), AGENTS_A_PIECE)).max(1);
+                let chunks = self.agents.chunks_mut(size).zip(actions.chunks_mut(size)).zip(got.chunks_mut(size));
+                let pieces = Pieces::new(chunks.enumerate());
+                crew.run(&|| {
+                    pieces.drain(|(k, ((agents, actions), got))| {
+                        let each = agents.iter_mut().zip(actions.iter_mut()).zip(got.iter_mut()).enumerate();
+                        for (j, ((agent, action), g)) in each {
+                            step_one(frame, k * size + j, agent, action, g);
+                        }
+                    });
+                });
             }
         }
         Ok(Answers::default())
+    }
+
+    fn crew(&self) -> Option<&Crew> {
+        self.crew.as_ref()
     }
 }
 
@@ -330,7 +392,20 @@ impl Runner<Controllers> {
     pub fn new(scenario: Arc<Scenario>, method: Method) -> Self {
         let world = World::new(Arc::clone(&scenario), method);
         let agents = world.agents().iter().map(|a| Agent::new(&scenario, method, a.agent)).collect();
-        Runner::with_agents(world, Controllers(agents))
+        Runner::with_agents(world, Controllers::new(agents))
+    }
+
+    /// Step the agents and sense for them on `threads` threads of this process (1: this one
+    /// alone). The results are the same whatever the number.
+    pub fn with_threads(mut self, threads: usize) -> std::io::Result<Self> {
+        let crew = if threads > 1 { Some(Crew::new(threads)?) } else { None };
+        self.agents = std::mem::replace(&mut self.agents, Controllers::new(Vec::new())).on(crew);
+        Ok(self)
+    }
+
+    /// Threads the agents are stepped on.
+    pub fn threads(&self) -> usize {
+        self.agents.threads()
     }
 
     /// One tick.
@@ -346,12 +421,12 @@ impl Runner<Controllers> {
 
     /// The controllers, for tests that check what robots believe (metrics never look here).
     pub fn agents(&self) -> &[Agent] {
-        &self.agents.0
+        &self.agents.agents
     }
 
     /// Mutable controllers, for tests that set up what a robot believes.
     pub fn agents_mut(&mut self) -> &mut [Agent] {
-        &mut self.agents.0
+        &mut self.agents.agents
     }
 
     /// Run until the scenario's run length (or `ticks`, if given).

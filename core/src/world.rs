@@ -10,10 +10,14 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
+use crate::crew::{Crew, Pieces, pieces_for};
 use crate::geometry::{Grid, Rect, Vec2, ray_circle, ray_exit, wrap_angle};
 use crate::radio::{Medium, MediumConfig, Node, Offer, RadioCounters};
 use crate::rng::{Rng, stream};
 use crate::scenario::{AgentRef, Color, Method, Role, Scenario};
+
+/// The fewest bodies a thread senses for at a time ([`World::sense_all_on`]).
+const BODIES_A_PIECE: usize = 8;
 
 /// The e-puck's eight IR proximity sensors, angles from the heading (counter-clockwise
 /// positive): ps0 front-right ... ps7 front-left, as on the real robot.
@@ -710,6 +714,27 @@ impl World {
         for i in 0..self.bodies.len() {
             out.push(self.sense(i));
         }
+    }
+
+    /// [`World::sense_all`], the readings taken in pieces on the threads of `crew` (the same
+    /// readings: each is read from the world alone).
+    pub fn sense_all_on(&mut self, out: &mut Vec<Sensors>, crew: &Crew) {
+        let n = self.bodies.len();
+        if out.len() != n {
+            // The first tick sizes the buffer; every later one overwrites it in place.
+            return self.sense_all(out);
+        }
+        self.rebuild_grid();
+        let size = n.div_ceil(pieces_for(n, crew.threads(), BODIES_A_PIECE)).max(1);
+        let pieces = Pieces::new(out.chunks_mut(size).enumerate());
+        let world = &*self;
+        crew.run(&|| {
+            pieces.drain(|(k, chunk)| {
+                for (j, s) in chunk.iter_mut().enumerate() {
+                    *s = world.sense(k * size + j);
+                }
+            });
+        });
     }
 
     fn rebuild_grid(&mut self) {

@@ -3,7 +3,7 @@ mod counting;
 
 use std::sync::Arc;
 
-use counting::allocations;
+use counting::{all_allocations, allocations};
 
 use chapar_core::Scenario;
 use chapar_core::controller::Agent;
@@ -72,10 +72,33 @@ fn a_steady_state_tick_of_the_runner_allocates_nothing() {
     }
 }
 
+/// And on three threads (`Simulation::with_threads`): no thread of the crew allocates either,
+/// and handing out a tick's pieces takes nothing from the heap.
+#[test]
+fn a_steady_state_tick_on_three_threads_allocates_nothing() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper/exp2-3g3b.toml");
+    for m in Method::all() {
+        let sc = Arc::new(Scenario::load(std::path::Path::new(path)).expect("loads").with_overrides(None, Some(3000)));
+        let mut sim = Simulation::new(sc, m).with_threads(3).expect("threads start");
+        sim.run(Some(800));
+        let before = all_allocations();
+        sim.run(Some(1300));
+        assert_eq!(all_allocations() - before, 0, "{m:?}: allocations by any thread in 500 steady-state ticks");
+        assert!(sim.result().radio.broadcasts > 100, "{m:?}: the radio carried traffic");
+    }
+}
+
 #[test]
 fn the_counter_counts() {
     let before = allocations();
     let v: Vec<u64> = std::hint::black_box(vec![1, 2, 3]);
     assert_eq!(allocations() - before, 1);
     drop(v);
+    // Another thread's allocation counts in the process-wide count.
+    let counted = std::thread::spawn(|| {
+        let before = all_allocations();
+        let v: Vec<u8> = std::hint::black_box(vec![1]);
+        (all_allocations() > before, v.len())
+    });
+    assert_eq!(counted.join().ok(), Some((true, 1)));
 }

@@ -212,7 +212,7 @@ fn a_detection_is_stamped_with_the_wall_clock_in_milliseconds() {
 
 #[test]
 fn in_one_process_a_planned_kill_is_the_bodys_failure_and_always_done() {
-    let mut c = Controllers(Vec::new());
+    let mut c = Controllers::new(Vec::new());
     assert_eq!(c.kill(0), Ok(true));
     assert_eq!(
         c.finish(&Frame { tick: 0, over: true, sensors: &[], alive: &[], delivery: &Delivery::default() }),

@@ -5,16 +5,20 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 struct Counting;
 
 thread_local! {
     static COUNT: Cell<u64> = const { Cell::new(0) };
 }
+/// Every thread's, for runs that step on several threads.
+static ALL: AtomicU64 = AtomicU64::new(0);
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+        ALL.fetch_add(1, Ordering::Relaxed);
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -22,6 +26,7 @@ unsafe impl GlobalAlloc for Counting {
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+        ALL.fetch_add(1, Ordering::Relaxed);
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -32,4 +37,11 @@ static GLOBAL: Counting = Counting;
 /// Allocations made by this thread so far.
 pub fn allocations() -> u64 {
     COUNT.with(Cell::get)
+}
+
+/// Allocations made by every thread of this process so far (a test process runs one test:
+/// nextest).
+#[allow(dead_code)] // not every file that includes this counts other threads
+pub fn all_allocations() -> u64 {
+    ALL.load(Ordering::Relaxed)
 }

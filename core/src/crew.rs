@@ -1,0 +1,317 @@
+//! A crew of threads that share one job at a time: the in-process run's way of stepping its
+//! agents (and sensing for them) on more than one core (`chapar run --in-process --threads N`).
+//!
+//! Why not a thread per tick or a general pool: a tick of a hundred robots lasts about a
+//! hundred microseconds, so the threads are started once and kept; and a steady-state tick
+//! allocates nothing (`core/tests/alloc.rs`), so a job is a borrowed closure, not a boxed one.
+//!
+//! Determinism does not depend on the crew: a job hands out pieces of work (an agent's step
+//! reads only its own sensors and inbox and writes only its own action), and which thread takes
+//! which piece changes nothing in what each piece computes.
+//!
+//! Waiting: a thread with nothing to do blocks on a condition variable; nothing spins.
+#![allow(unsafe_code)] // One lifetime erased in `Crew::run`; the comment there says why it is sound.
+
+use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
+use std::thread::JoinHandle;
+
+/// The most threads a crew has (the pieces of a job are counted in a fixed array, see
+/// [`Pieces`]).
+pub const MAX_THREADS: usize = 16;
+
+/// The job of the moment, as the helpers see it: a closure borrowed from [`Crew::run`] for as
+/// long as that call lasts.
+#[derive(Clone, Copy)]
+struct Job(*const (dyn Fn() + Sync + 'static));
+
+// SAFETY: the closure behind the pointer is `Sync` (it may be called from any thread at once),
+// and it is only called while `Crew::run` keeps it alive (see there).
+unsafe impl Send for Job {}
+
+struct State {
+    /// Bumped for every job; a helper runs each number once.
+    round: u64,
+    job: Option<Job>,
+    /// Helpers that have not finished the current job.
+    busy: usize,
+    /// A helper's share of the current job panicked.
+    panicked: bool,
+    quit: bool,
+}
+
+struct Shared {
+    state: Mutex<State>,
+    /// A new job (or quit).
+    start: Condvar,
+    /// The last busy helper finished.
+    done: Condvar,
+}
+
+impl Shared {
+    fn lock(&self) -> MutexGuard<'_, State> {
+        // Nothing panics while holding the lock (jobs run outside it), so a poisoned lock
+        // still holds a consistent state.
+        self.state.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+}
+
+/// The calling thread and `threads - 1` helpers.
+pub struct Crew {
+    shared: Arc<Shared>,
+    helpers: Vec<JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for Crew {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Crew").field("threads", &self.threads()).finish()
+    }
+}
+
+impl Crew {
+    /// A crew of `threads` (the caller counted; at least 1, at most [`MAX_THREADS`]).
+    pub fn new(threads: usize) -> std::io::Result<Self> {
+        let threads = threads.clamp(1, MAX_THREADS);
+        let shared = Arc::new(Shared {
+            state: Mutex::new(State { round: 0, job: None, busy: 0, panicked: false, quit: false }),
+            start: Condvar::new(),
+            done: Condvar::new(),
+        });
+        let mut helpers = Vec::with_capacity(threads - 1);
+        for k in 1..threads {
+            let s = Arc::clone(&shared);
+            let spawned = std::thread::Builder::new().name(format!("crew-{k}")).spawn(move || helper(&s));
+            match spawned {
+                Ok(h) => helpers.push(h),
+                Err(e) => {
+                    // The crew so far leaves with the error (its drop joins those started).
+                    drop(Crew { shared, helpers });
+                    return Err(e);
+                }
+            }
+        }
+        Ok(Crew { shared, helpers })
+    }
+
+    pub fn threads(&self) -> usize {
+        self.helpers.len() + 1
+    }
+
+    /// Run `job` on every thread of the crew at once, the caller's included, and return when
+    /// all have returned from it. A panic in any share is raised again here, after every
+    /// share has ended.
+    pub fn run(&self, job: &(dyn Fn() + Sync)) {
+        if self.helpers.is_empty() {
+            job();
+            return;
+        }
+        // SAFETY: only the lifetime is erased. Helpers call the closure between taking this
+        // round's job and decrementing `busy`, and this function does not return — nor unwind
+        // past `Finish`, whose drop waits — before `busy` is back to zero and the job taken
+        // away; so no helper touches the closure after the borrow ends.
+        let erased = unsafe {
+            std::mem::transmute::<*const (dyn Fn() + Sync + '_), *const (dyn Fn() + Sync + 'static)>(job)
+        };
+        {
+            let mut s = self.shared.lock();
+            s.round += 1;
+            s.job = Some(Job(erased));
+            s.busy = self.helpers.len();
+            s.panicked = false;
+        }
+        self.shared.start.notify_all();
+        let finish = Finish(&self.shared);
+        let mine = catch_unwind(AssertUnwindSafe(job));
+        let helper_panicked = finish.wait();
+        if let Err(p) = mine {
+            resume_unwind(p);
+        }
+        assert!(!helper_panicked, "a crew thread's share of the job panicked");
+    }
+}
+
+/// Waits, when dropped, until every helper has finished the current job, then takes it away.
+struct Finish<'a>(&'a Shared);
+
+impl Finish<'_> {
+    /// Wait now; whether a helper's share panicked.
+    fn wait(self) -> bool {
+        let panicked = self.wait_all();
+        std::mem::forget(self);
+        panicked
+    }
+
+    fn wait_all(&self) -> bool {
+        let mut s = self.0.lock();
+        while s.busy > 0 {
+            s = self.0.done.wait(s).unwrap_or_else(PoisonError::into_inner);
+        }
+        s.job = None;
+        s.panicked
+    }
+}
+
+impl Drop for Finish<'_> {
+    fn drop(&mut self) {
+        self.wait_all();
+    }
+}
+
+fn helper(shared: &Shared) {
+    let mut seen = 0;
+    loop {
+        let job = {
+            let mut s = shared.lock();
+            while s.round == seen && !s.quit {
+                s = shared.start.wait(s).unwrap_or_else(PoisonError::into_inner);
+            }
+            if s.quit {
+                return;
+            }
+            seen = s.round;
+            s.job
+        };
+        let ok = match job {
+            // SAFETY: this round's job, still borrowed by `Crew::run` until `busy` reaches zero
+            // (we decrement it below, after the last use).
+            Some(Job(f)) => catch_unwind(AssertUnwindSafe(|| unsafe { (*f)() })).is_ok(),
+            None => true,
+        };
+        let mut s = shared.lock();
+        s.panicked |= !ok;
+        s.busy -= 1;
+        if s.busy == 0 {
+            shared.done.notify_one();
+        }
+    }
+}
+
+impl Drop for Crew {
+    fn drop(&mut self) {
+        self.shared.lock().quit = true;
+        self.shared.start.notify_all();
+        for h in self.helpers.drain(..) {
+            let _ = h.join();
+        }
+    }
+}
+
+/// A job's pieces, handed out one at a time to whichever thread asks next: piece `k` is taken
+/// at most once. Up to [`Pieces::MAX`] pieces, kept on the stack (no allocation per job).
+pub struct Pieces<T> {
+    slots: [Mutex<Option<T>>; Pieces::<()>::MAX],
+    next: AtomicUsize,
+    len: usize,
+}
+
+impl<T> std::fmt::Debug for Pieces<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Pieces").field("len", &self.len).finish()
+    }
+}
+
+impl<T> Pieces<T> {
+    pub const MAX: usize = 64;
+
+    /// The pieces of `items` (at most [`Pieces::MAX`]; more is a caller's error and is
+    /// refused by an assertion).
+    pub fn new(items: impl IntoIterator<Item = T>) -> Self {
+        let mut slots = [const { Mutex::new(None) }; Pieces::<()>::MAX];
+        let mut len = 0;
+        for item in items {
+            assert!(len < Self::MAX, "more than {} pieces", Self::MAX);
+            *slots[len].get_mut().unwrap_or_else(PoisonError::into_inner) = Some(item);
+            len += 1;
+        }
+        Pieces { slots, next: AtomicUsize::new(0), len }
+    }
+
+    /// The next piece nobody has taken, if any.
+    pub fn take(&self) -> Option<T> {
+        let k = self.next.fetch_add(1, Ordering::Relaxed);
+        if k >= self.len {
+            return None;
+        }
+        self.slots[k].lock().unwrap_or_else(PoisonError::into_inner).take()
+    }
+
+    /// Take pieces until there are none left, doing `work` on each.
+    pub fn drain(&self, mut work: impl FnMut(T)) {
+        while let Some(p) = self.take() {
+            work(p);
+        }
+    }
+}
+
+/// How many pieces to cut `n` items into for a crew of `threads`: enough that a thread that
+/// starts late still finds some (four a thread), none smaller than `min_piece` items.
+pub fn pieces_for(n: usize, threads: usize, min_piece: usize) -> usize {
+    let by_size = n.div_ceil(min_piece.max(1));
+    (threads * 4).min(by_size).clamp(1, Pieces::<()>::MAX)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_thread_runs_the_job_and_every_piece_is_taken_once() {
+        for threads in [1, 2, 3, 5] {
+            let crew = Crew::new(threads).expect("threads start");
+            assert_eq!(crew.threads(), threads);
+            for round in 0..200u64 {
+                let mut out = vec![0u64; 1000];
+                let n = pieces_for(out.len(), threads, 7);
+                let size = out.len().div_ceil(n);
+                let pieces = Pieces::new(out.chunks_mut(size).enumerate());
+                let ran = AtomicUsize::new(0);
+                crew.run(&|| {
+                    ran.fetch_add(1, Ordering::Relaxed);
+                    pieces.drain(|(k, chunk)| {
+                        for (j, x) in chunk.iter_mut().enumerate() {
+                            *x += (k * size + j) as u64 + round;
+                        }
+                    });
+                });
+                drop(pieces);
+                assert_eq!(ran.into_inner(), threads, "each thread once");
+                assert!(out.iter().enumerate().all(|(i, &x)| x == i as u64 + round), "each item once");
+            }
+        }
+    }
+
+    #[test]
+    fn a_panic_in_a_share_reaches_the_caller_after_every_share_ended() {
+        let crew = Crew::new(2).expect("threads start");
+        let ended = AtomicUsize::new(0);
+        let calls = AtomicUsize::new(0);
+        let r = catch_unwind(AssertUnwindSafe(|| {
+            crew.run(&|| {
+                // The second thread to call panics; the other one finishes its share.
+                if calls.fetch_add(1, Ordering::SeqCst) == 1 {
+                    panic!("a share fails");
+                }
+                std::thread::sleep(std::time::Duration::from_millis(20));
+                ended.fetch_add(1, Ordering::SeqCst);
+            });
+        }));
+        assert!(r.is_err(), "the panic is raised in the caller");
+        assert_eq!(ended.load(Ordering::SeqCst), 1, "the other share ran to its end first");
+        // And the crew still works.
+        let ran = AtomicUsize::new(0);
+        crew.run(&|| {
+            ran.fetch_add(1, Ordering::SeqCst);
+        });
+        assert_eq!(ran.into_inner(), 2);
+    }
+
+    #[test]
+    fn pieces_are_at_least_the_minimum_and_at_most_the_cap() {
+        assert_eq!(pieces_for(0, 2, 8), 1);
+        assert_eq!(pieces_for(10, 2, 8), 2);
+        assert_eq!(pieces_for(141, 2, 8), 8);
+        assert_eq!(pieces_for(1339, 16, 8), 64);
+        assert_eq!(pieces_for(1339, 1, 8), 4);
+    }
+}
