@@ -33,6 +33,16 @@ pub fn runs(s: &str) -> Result<u32, String> {
     at_least(s, 1u32, "runs")
 }
 
+/// Threads of an in-process run: at least one, at most the crew's limit.
+pub fn threads(s: &str) -> Result<usize, String> {
+    let n = at_least(s, 1usize, "threads")?;
+    let max = chapar_core::crew::MAX_THREADS;
+    if n > max {
+        return Err(format!("{n} threads is too many: at most {max}"));
+    }
+    Ok(n)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -46,5 +56,8 @@ mod tests {
         assert_eq!(soak_ticks("9").err().as_deref(), Some("9 ticks is too few: at least 10"));
         assert_eq!(runs("0").err().as_deref(), Some("0 runs is too few: at least 1"));
         assert_eq!(runs("3"), Ok(3));
+        assert_eq!(threads("2"), Ok(2));
+        assert_eq!(threads("0").err().as_deref(), Some("0 threads is too few: at least 1"));
+        assert_eq!(threads("17").err().as_deref(), Some("17 threads is too many: at most 16"));
     }
 }

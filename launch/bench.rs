@@ -42,9 +42,12 @@ pub struct BenchArgs {
     pub method: Method,
     /// Modes to measure, comma-separated: multi-process, in-process, floor (the same processes
     /// and lockstep, nothing computed), barrier (the bare wake-up of as many processes), record
-    /// (multi-process writing an MCAP file).
+    /// (multi-process writing an MCAP file), threads (in process on --threads threads).
     #[arg(long, value_delimiter = ',', default_value = "multi-process,in-process,floor,barrier")]
     pub modes: Vec<String>,
+    /// Threads of the `threads` mode (default: this machine's cores).
+    #[arg(long, value_parser = crate::args::threads, allow_negative_numbers = true)]
+    pub threads: Option<usize>,
     /// Also measure across machines (`docs/hosts.md`): a `multi-host` row, the run with the agents
     /// this hosts file places elsewhere on those hosts (with one host and the default placement,
     /// half of them), and a `wire` row, zenoh round trips through the first host of one frame's
@@ -67,6 +70,8 @@ pub struct Row {
     pub agents: usize,
     pub method: Method,
     pub mode: String,
+    /// Threads of this process that stepped the agents (the `threads` mode; 1 for the others).
+    pub threads: usize,
     pub ticks: u64,
     pub ticks_per_s: f64,
     pub tick_p50_us: f64,
@@ -120,13 +125,14 @@ pub fn scaled_scenario(n: u32, ticks: u64) -> String {
     s
 }
 
-fn row(workers: u32, r: &RunResult, agents: usize, mode: &str) -> Row {
+fn row(workers: u32, r: &RunResult, agents: usize, mode: &str, threads: usize) -> Row {
     let p = &r.perf;
     Row {
         workers,
         agents,
         method: r.method,
         mode: mode.into(),
+        threads,
         ticks: r.ticks,
         ticks_per_s: p.ticks_per_s,
         tick_p50_us: p.tick_p50_us,
@@ -140,7 +146,7 @@ fn row(workers: u32, r: &RunResult, agents: usize, mode: &str) -> Row {
     }
 }
 
-const MODES: [&str; 5] = ["multi-process", "in-process", "floor", "barrier", "record"];
+const MODES: [&str; 6] = ["multi-process", "in-process", "floor", "barrier", "record", "threads"];
 
 fn barrier_row(workers: u32, agents: usize, method: Method, ticks: u64) -> Result<Row, Failure> {
     let m = crate::barrier::measure(agents, ticks).map_err(Failure::Runtime)?;
@@ -149,6 +155,7 @@ fn barrier_row(workers: u32, agents: usize, method: Method, ticks: u64) -> Resul
         agents,
         method,
         mode: "barrier".into(),
+        threads: 1,
         ticks,
         ticks_per_s: m.perf.ticks_per_s,
         tick_p50_us: m.perf.tick_p50_us,
@@ -194,6 +201,7 @@ fn wire_row(
         agents,
         method,
         mode: "wire".into(),
+        threads: 1,
         ticks,
         ticks_per_s: 1e6 / p50,
         tick_p50_us: p50,
@@ -213,6 +221,8 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
             return Err(Failure::Input(anyhow!("--modes: unknown mode `{m}` ({})", MODES.join(", "))));
         }
     }
+    let cores = std::thread::available_parallelism().map_or(1, usize::from).min(chapar_core::crew::MAX_THREADS);
+    let threads = args.threads.unwrap_or(cores);
     let dir = std::env::temp_dir().join(format!("chapar-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| Failure::Runtime(e.into()))?;
     let mut rows = Vec::new();
@@ -248,7 +258,8 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
                 continue;
             }
             let result = match mode.as_str() {
-                "in-process" => crate::run::run_in_process(Arc::new(sc.clone()), args.method, None)?,
+                "in-process" => crate::run::run_in_process(Arc::new(sc.clone()), args.method, None, 1)?,
+                "threads" => crate::run::run_in_process(Arc::new(sc.clone()), args.method, None, threads)?,
                 m => run_multi(&Launch {
                     scenario_path: &path,
                     scenario: &sc,
@@ -265,7 +276,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
                     hosts: if m == "multi-host" { args.hosts.as_deref() } else { None },
                 })?,
             };
-            let r = row(n, &result, agents, mode);
+            let r = row(n, &result, agents, mode, if mode == "threads" { threads } else { 1 });
             print_row(&r, args.json)?;
             rows.push(r);
         }
@@ -288,6 +299,12 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
                 println!(
                     "{n} workers: multi-host tick / (wire round trip + multi-process tick) (p50) = {:.2}",
                     mh / (w + mp).max(1e-9)
+                );
+            }
+            if let (Some(one), Some(many)) = (get("in-process"), get("threads")) {
+                println!(
+                    "{n} workers: in-process tick / tick on {threads} threads (p50) = {:.2}",
+                    one / many.max(1e-9)
                 );
             }
             if let Some(b) = get("barrier") {

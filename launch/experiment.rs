@@ -397,7 +397,7 @@ fn one_run(sweep: &Sweep, out: &Path, job: &Job, in_process: bool, hosts: Option
         sc.add_fault(k).map_err(|e| Failure::Input(anyhow!("{}: kill {e}", c.env)))?;
     }
     if in_process {
-        return crate::run::run_in_process(Arc::new(sc), c.method, None);
+        return crate::run::run_in_process(Arc::new(sc), c.method, None, 1);
     }
     crate::mp::run_multi(&crate::mp::Launch {
         scenario_path: &path,

@@ -36,6 +36,10 @@ pub struct RunArgs {
     /// Step every controller in this one process instead of one process per agent.
     #[arg(long)]
     pub in_process: bool,
+    /// With --in-process: sense and step the agents on this many threads (the results are the
+    /// same whatever the number).
+    #[arg(long, default_value_t = 1, value_parser = crate::args::threads, allow_negative_numbers = true)]
+    pub threads: usize,
     /// Print one JSON object per run on stdout.
     #[arg(long)]
     pub json: bool,
@@ -147,6 +151,11 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
     if args.in_process && args.mode == Mode::Realtime {
         return Err(Failure::Input(anyhow!("--mode realtime needs the multi-process runtime (drop --in-process)")));
     }
+    if args.threads > 1 && !args.in_process {
+        return Err(Failure::Input(anyhow!(
+            "--threads steps the agents of one process: add --in-process (without it every agent is a process of its own)"
+        )));
+    }
     if args.view {
         if args.in_process {
             return Err(Failure::Input(anyhow!("--view needs the multi-process runtime (drop --in-process)")));
@@ -203,7 +212,7 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
             return crate::viewer::run_viewed(&launch, args.port, pace, |r| print_result(args.json, r));
         }
         let report = if args.in_process {
-            run_in_process(Arc::new(sc), method, record.as_deref())?
+            run_in_process(Arc::new(sc), method, record.as_deref(), args.threads)?
         } else {
             crate::mp::run_multi(&launch)?
         };
@@ -224,7 +233,13 @@ fn print_result(json: bool, report: &RunResult) -> Result<(), Failure> {
 
 /// A whole run in this process; with `record`, written to that MCAP file as the world-server
 /// would write it.
-pub fn run_in_process(sc: Arc<Scenario>, method: Method, record: Option<&Path>) -> Result<RunResult, Failure> {
+/// With `threads` above one, the agents are sensed and stepped on that many threads.
+pub fn run_in_process(
+    sc: Arc<Scenario>,
+    method: Method,
+    record: Option<&Path>,
+    threads: usize,
+) -> Result<RunResult, Failure> {
     if let Some(p) = sc.workers.controller.as_ref().or(sc.couriers.controller.as_ref()) {
         return Err(Failure::Input(anyhow!(
             "the scenario names a controller of its own ({}): it runs as its own process; drop --in-process",
@@ -232,7 +247,9 @@ pub fn run_in_process(sc: Arc<Scenario>, method: Method, record: Option<&Path>) 
         )));
     }
     let start = Instant::now();
-    let mut sim = Simulation::new(Arc::clone(&sc), method);
+    let mut sim = Simulation::new(Arc::clone(&sc), method)
+        .with_threads(threads)
+        .map_err(|e| Failure::Runtime(anyhow!("cannot start {threads} threads: {e}")))?;
     let startup_s = start.elapsed().as_secs_f64();
     let rec_err = |e: chapar_view::record::RecordError| Failure::Runtime(anyhow!("recording: {e}"));
     let mut tap = match record {
@@ -258,7 +275,7 @@ pub fn run_in_process(sc: Arc<Scenario>, method: Method, record: Option<&Path>) 
     }
     let wall_s = loop_start.elapsed().as_secs_f64();
     let mut result = sim.result();
-    result.mode = "in-process".into();
+    result.mode = if threads > 1 { format!("in-process on {threads} threads") } else { "in-process".into() };
     result.perf = Perf { startup_s, ..Perf::from_ticks(wall_s, result.ticks, &mut tick_us) };
     if let Some(tap) = tap {
         let json = serde_json::to_string(&result).ok();

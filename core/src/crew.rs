@@ -9,13 +9,38 @@
 //! reads only its own sensors and inbox and writes only its own action), and which thread takes
 //! which piece changes nothing in what each piece computes.
 //!
-//! Waiting: a thread with nothing to do blocks on a condition variable; nothing spins.
+//! Waiting: a thread with nothing to do watches for the next job for at most [`SPIN`], then
+//! blocks on a condition variable. Waking a blocked thread costs 10-20 µs on the 2-vCPU VMs
+//! this was measured on, as long as a whole tick of a hundred robots' sensing and stepping; the
+//! short watch lets the helpers catch the next job of the same tick and, in small swarms, of the
+//! next tick, and never lasts longer than [`SPIN`] (the threads are this process's own: no
+//! other agent waits for their core).
 #![allow(unsafe_code)] // One lifetime erased in `Crew::run`; the comment there says why it is sound.
 
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// How long a thread watches for what it waits for before it blocks.
+pub const SPIN: Duration = Duration::from_micros(100);
+
+/// Watch `ready` for at most [`SPIN`]; whether it came true.
+fn watch(ready: impl Fn() -> bool) -> bool {
+    let start = Instant::now();
+    loop {
+        for _ in 0..64 {
+            if ready() {
+                return true;
+            }
+            std::hint::spin_loop();
+        }
+        if start.elapsed() >= SPIN {
+            return ready();
+        }
+    }
+}
 
 /// The most threads a crew has (the pieces of a job are counted in a fixed array, see
 /// [`Pieces`]).
@@ -24,18 +49,14 @@ pub const MAX_THREADS: usize = 16;
 /// The job of the moment, as the helpers see it: a closure borrowed from [`Crew::run`] for as
 /// long as that call lasts.
 #[derive(Clone, Copy)]
-struct Job(*const (dyn Fn() + Sync + 'static));
+struct Job(*const (dyn Fn(usize) + Sync + 'static));
 
 // SAFETY: the closure behind the pointer is `Sync` (it may be called from any thread at once),
 // and it is only called while `Crew::run` keeps it alive (see there).
 unsafe impl Send for Job {}
 
 struct State {
-    /// Bumped for every job; a helper runs each number once.
-    round: u64,
     job: Option<Job>,
-    /// Helpers that have not finished the current job.
-    busy: usize,
     /// A helper's share of the current job panicked.
     panicked: bool,
     quit: bool,
@@ -43,6 +64,10 @@ struct State {
 
 struct Shared {
     state: Mutex<State>,
+    /// Bumped for every job (while holding `state`); a helper runs each number once.
+    round: AtomicU64,
+    /// Helpers that have not finished the current job.
+    busy: AtomicUsize,
     /// A new job (or quit).
     start: Condvar,
     /// The last busy helper finished.
@@ -74,14 +99,16 @@ impl Crew {
     pub fn new(threads: usize) -> std::io::Result<Self> {
         let threads = threads.clamp(1, MAX_THREADS);
         let shared = Arc::new(Shared {
-            state: Mutex::new(State { round: 0, job: None, busy: 0, panicked: false, quit: false }),
+            state: Mutex::new(State { job: None, panicked: false, quit: false }),
+            round: AtomicU64::new(0),
+            busy: AtomicUsize::new(0),
             start: Condvar::new(),
             done: Condvar::new(),
         });
         let mut helpers = Vec::with_capacity(threads - 1);
         for k in 1..threads {
             let s = Arc::clone(&shared);
-            let spawned = std::thread::Builder::new().name(format!("crew-{k}")).spawn(move || helper(&s));
+            let spawned = std::thread::Builder::new().name(format!("crew-{k}")).spawn(move || helper(&s, k));
             match spawned {
                 Ok(h) => helpers.push(h),
                 Err(e) => {
@@ -98,12 +125,12 @@ impl Crew {
         self.helpers.len() + 1
     }
 
-    /// Run `job` on every thread of the crew at once, the caller's included, and return when
-    /// all have returned from it. A panic in any share is raised again here, after every
-    /// share has ended.
-    pub fn run(&self, job: &(dyn Fn() + Sync)) {
+    /// Run `job` on every thread of the crew at once, each told its number (the caller's is 0),
+    /// and return when all have returned from it. A panic in any share is raised again here,
+    /// after every share has ended.
+    pub fn run(&self, job: &(dyn Fn(usize) + Sync)) {
         if self.helpers.is_empty() {
-            job();
+            job(0);
             return;
         }
         // SAFETY: only the lifetime is erased. Helpers call the closure between taking this
@@ -111,18 +138,18 @@ impl Crew {
         // past `Finish`, whose drop waits — before `busy` is back to zero and the job taken
         // away; so no helper touches the closure after the borrow ends.
         let erased = unsafe {
-            std::mem::transmute::<*const (dyn Fn() + Sync + '_), *const (dyn Fn() + Sync + 'static)>(job)
+            std::mem::transmute::<*const (dyn Fn(usize) + Sync + '_), *const (dyn Fn(usize) + Sync + 'static)>(job)
         };
         {
             let mut s = self.shared.lock();
-            s.round += 1;
             s.job = Some(Job(erased));
-            s.busy = self.helpers.len();
             s.panicked = false;
+            self.shared.busy.store(self.helpers.len(), Ordering::SeqCst);
+            self.shared.round.fetch_add(1, Ordering::SeqCst);
         }
         self.shared.start.notify_all();
         let finish = Finish(&self.shared);
-        let mine = catch_unwind(AssertUnwindSafe(job));
+        let mine = catch_unwind(AssertUnwindSafe(|| job(0)));
         let helper_panicked = finish.wait();
         if let Err(p) = mine {
             resume_unwind(p);
@@ -143,8 +170,12 @@ impl Finish<'_> {
     }
 
     fn wait_all(&self) -> bool {
+        let busy = || self.0.busy.load(Ordering::SeqCst) > 0;
+        watch(|| !busy());
         let mut s = self.0.lock();
-        while s.busy > 0 {
+        // A helper that finishes takes the lock before it notifies: no wake-up is lost between
+        // this look and the wait.
+        while busy() {
             s = self.0.done.wait(s).unwrap_or_else(PoisonError::into_inner);
         }
         s.job = None;
@@ -158,30 +189,32 @@ impl Drop for Finish<'_> {
     }
 }
 
-fn helper(shared: &Shared) {
+fn helper(shared: &Shared, me: usize) {
     let mut seen = 0;
     loop {
+        let fresh = || shared.round.load(Ordering::SeqCst) != seen;
+        watch(fresh);
         let job = {
             let mut s = shared.lock();
-            while s.round == seen && !s.quit {
+            // The round is bumped while holding the lock: no wake-up is lost here either.
+            while !fresh() && !s.quit {
                 s = shared.start.wait(s).unwrap_or_else(PoisonError::into_inner);
             }
             if s.quit {
                 return;
             }
-            seen = s.round;
+            seen = shared.round.load(Ordering::SeqCst);
             s.job
         };
         let ok = match job {
             // SAFETY: this round's job, still borrowed by `Crew::run` until `busy` reaches zero
             // (we decrement it below, after the last use).
-            Some(Job(f)) => catch_unwind(AssertUnwindSafe(|| unsafe { (*f)() })).is_ok(),
+            Some(Job(f)) => catch_unwind(AssertUnwindSafe(|| unsafe { (*f)(me) })).is_ok(),
             None => true,
         };
         let mut s = shared.lock();
         s.panicked |= !ok;
-        s.busy -= 1;
-        if s.busy == 0 {
+        if shared.busy.fetch_sub(1, Ordering::SeqCst) == 1 {
             shared.done.notify_one();
         }
     }
@@ -197,11 +230,14 @@ impl Drop for Crew {
     }
 }
 
-/// A job's pieces, handed out one at a time to whichever thread asks next: piece `k` is taken
-/// at most once. Up to [`Pieces::MAX`] pieces, kept on the stack (no allocation per job).
+/// A job's pieces, cut in as many shares as the crew has threads: each thread does its own
+/// share first, in order, then helps with what is left of the others' from their ends. Piece
+/// `k` is taken at most once. A thread that keeps its share from tick to tick keeps the agents'
+/// memory in its core's cache (handing pieces out first come, first served made a tick at a
+/// hundred robots slower than on one thread). Up to [`Pieces::MAX`] pieces, kept on the stack
+/// (no allocation per job).
 pub struct Pieces<T> {
     slots: [Mutex<Option<T>>; Pieces::<()>::MAX],
-    next: AtomicUsize,
     len: usize,
 }
 
@@ -224,22 +260,33 @@ impl<T> Pieces<T> {
             *slots[len].get_mut().unwrap_or_else(PoisonError::into_inner) = Some(item);
             len += 1;
         }
-        Pieces { slots, next: AtomicUsize::new(0), len }
+        Pieces { slots, len }
     }
 
-    /// The next piece nobody has taken, if any.
-    pub fn take(&self) -> Option<T> {
-        let k = self.next.fetch_add(1, Ordering::Relaxed);
-        if k >= self.len {
-            return None;
-        }
+    fn take(&self, k: usize) -> Option<T> {
         self.slots[k].lock().unwrap_or_else(PoisonError::into_inner).take()
     }
 
-    /// Take pieces until there are none left, doing `work` on each.
-    pub fn drain(&self, mut work: impl FnMut(T)) {
-        while let Some(p) = self.take() {
-            work(p);
+    /// The pieces of share `t` of `threads`: a contiguous run of them.
+    fn share(&self, t: usize, threads: usize) -> std::ops::Range<usize> {
+        let threads = threads.max(1);
+        (t * self.len / threads)..((t + 1) * self.len / threads)
+    }
+
+    /// Thread `me` of `threads`: do `work` on its share, then on any piece of the others'
+    /// still left.
+    pub fn drain(&self, me: usize, threads: usize, mut work: impl FnMut(T)) {
+        for k in self.share(me, threads) {
+            if let Some(p) = self.take(k) {
+                work(p);
+            }
+        }
+        for other in (1..threads).map(|d| (me + d) % threads) {
+            for k in self.share(other, threads).rev() {
+                if let Some(p) = self.take(k) {
+                    work(p);
+                }
+            }
         }
     }
 }
@@ -265,20 +312,37 @@ mod tests {
                 let n = pieces_for(out.len(), threads, 7);
                 let size = out.len().div_ceil(n);
                 let pieces = Pieces::new(out.chunks_mut(size).enumerate());
-                let ran = AtomicUsize::new(0);
-                crew.run(&|| {
-                    ran.fetch_add(1, Ordering::Relaxed);
-                    pieces.drain(|(k, chunk)| {
+                let ran = [const { AtomicUsize::new(0) }; MAX_THREADS];
+                crew.run(&|me| {
+                    ran[me].fetch_add(1, Ordering::Relaxed);
+                    pieces.drain(me, threads, |(k, chunk)| {
                         for (j, x) in chunk.iter_mut().enumerate() {
                             *x += (k * size + j) as u64 + round;
                         }
                     });
                 });
-                drop(pieces);
-                assert_eq!(ran.into_inner(), threads, "each thread once");
+                let ran: Vec<usize> = ran.iter().map(|r| r.load(Ordering::Relaxed)).collect();
+                assert!(
+                    ran[..threads].iter().all(|&r| r == 1) && ran[threads..].iter().all(|&r| r == 0),
+                    "each thread once: {ran:?}"
+                );
                 assert!(out.iter().enumerate().all(|(i, &x)| x == i as u64 + round), "each item once");
             }
         }
+    }
+
+    #[test]
+    fn a_thread_that_does_nothing_leaves_its_share_to_the_others() {
+        let crew = Crew::new(3).expect("threads start");
+        let mut out = vec![0u8; 100];
+        let pieces = Pieces::new(out.chunks_mut(10));
+        // Thread 1 never asks for a piece; 0 and 2 do its share too.
+        crew.run(&|me| {
+            if me != 1 {
+                pieces.drain(me, 3, |chunk| chunk.iter_mut().for_each(|x| *x += 1));
+            }
+        });
+        assert!(out.iter().all(|&x| x == 1), "{out:?}");
     }
 
     #[test]
@@ -287,7 +351,7 @@ mod tests {
         let ended = AtomicUsize::new(0);
         let calls = AtomicUsize::new(0);
         let r = catch_unwind(AssertUnwindSafe(|| {
-            crew.run(&|| {
+            crew.run(&|_| {
                 // The second thread to call panics; the other one finishes its share.
                 if calls.fetch_add(1, Ordering::SeqCst) == 1 {
                     panic!("a share fails");
@@ -300,7 +364,7 @@ mod tests {
         assert_eq!(ended.load(Ordering::SeqCst), 1, "the other share ran to its end first");
         // And the crew still works.
         let ran = AtomicUsize::new(0);
-        crew.run(&|| {
+        crew.run(&|_| {
             ran.fetch_add(1, Ordering::SeqCst);
         });
         assert_eq!(ran.into_inner(), 2);

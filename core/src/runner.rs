@@ -353,8 +353,8 @@ impl AgentSet for Controllers {
                 let size = n.div_ceil(pieces_for(n, crew.threads(), AGENTS_A_PIECE)).max(1);
                 let chunks = self.agents.chunks_mut(size).zip(actions.chunks_mut(size)).zip(got.chunks_mut(size));
                 let pieces = Pieces::new(chunks.enumerate());
-                crew.run(&|| {
-                    pieces.drain(|(k, ((agents, actions), got))| {
+                crew.run(&|me| {
+                    pieces.drain(me, crew.threads(), |(k, ((agents, actions), got))| {
                         let each = agents.iter_mut().zip(actions.iter_mut()).zip(got.iter_mut()).enumerate();
                         for (j, ((agent, action), g)) in each {
                             step_one(frame, k * size + j, agent, action, g);

@@ -728,8 +728,8 @@ impl World {
         let size = n.div_ceil(pieces_for(n, crew.threads(), BODIES_A_PIECE)).max(1);
         let pieces = Pieces::new(out.chunks_mut(size).enumerate());
         let world = &*self;
-        crew.run(&|| {
-            pieces.drain(|(k, chunk)| {
+        crew.run(&|me| {
+            pieces.drain(me, crew.threads(), |(k, chunk)| {
                 for (j, s) in chunk.iter_mut().enumerate() {
                     *s = world.sense(k * size + j);
                 }

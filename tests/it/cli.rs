@@ -80,6 +80,33 @@ fn in_process_json_is_one_object_per_run_and_deterministic() {
 }
 
 #[test]
+fn an_in_process_run_on_two_threads_is_the_run_on_one() {
+    let run = |threads: &str| {
+        let o = output(chapar().arg("run").arg(repo("scenarios/paper/exp2-3g3b.toml")).args([
+            "--in-process",
+            "--json",
+            "--ticks",
+            "400",
+            "--threads",
+            threads,
+        ]));
+        assert!(o.status.success(), "{}", stderr(&o));
+        let mut v: serde_json::Value = serde_json::from_str(stdout(&o).trim()).expect("json");
+        let mode = v["mode"].clone();
+        v.as_object_mut().expect("object").remove("perf");
+        v.as_object_mut().expect("object").remove("mode");
+        (v, mode)
+    };
+    let ((one, one_mode), (two, two_mode)) = (run("1"), run("2"));
+    assert_eq!((one_mode.as_str(), two_mode.as_str()), (Some("in-process"), Some("in-process on 2 threads")));
+    assert_eq!(one, two, "the same result, trajectory hash included");
+    // Threads step the agents of one process: without --in-process each agent is a process.
+    let o = output(chapar().arg("run").arg(repo("scenarios/paper/exp2-3g3b.toml")).args(["--threads", "2"]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--threads") && stderr(&o).contains("--in-process"), "{}", stderr(&o));
+}
+
+#[test]
 fn a_kill_that_hits_nobody_is_refused_before_anything_starts() {
     let scenario = repo("scenarios/paper/exp2-3g3b.toml");
     for (args, why) in [
@@ -107,6 +134,8 @@ fn number_flags_say_what_they_want() {
         ("--ticks", "-5", "`-5` is negative: give a whole number of ticks, at least 1"),
         ("--ticks", "0", "0 ticks is too few: at least 1"),
         ("--runs", "0", "0 runs is too few: at least 1"),
+        ("--threads", "0", "0 threads is too few: at least 1"),
+        ("--threads", "99", "99 threads is too many: at most 16"),
     ] {
         let o = output(chapar().arg("run").arg(&scenario).args([flag, value]));
         assert_eq!(o.status.code(), Some(2), "{flag} {value}");
