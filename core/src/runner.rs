@@ -304,8 +304,10 @@ pub struct Controllers {
     crew: Option<Crew>,
 }
 
-/// The fewest agents a thread is handed at a time.
-const AGENTS_A_PIECE: usize = 4;
+/// The fewest agents a thread is handed at a time: below two pieces' worth the agents are
+/// stepped on the calling thread alone (at 16 agents a tick lasts about 10 µs, and handing half
+/// of it to another core cost more than it saved: `bench --modes in-process,threads`).
+const AGENTS_A_PIECE: usize = 32;
 
 impl Controllers {
     pub fn new(agents: Vec<Agent>) -> Self {
@@ -342,15 +344,11 @@ impl AgentSet for Controllers {
         got: &mut [bool],
         _until: Option<Instant>,
     ) -> Result<Answers, Infallible> {
-        match &self.crew {
-            None => {
-                for (i, ((agent, action), g)) in self.agents.iter_mut().zip(actions.iter_mut()).zip(got).enumerate() {
-                    step_one(frame, i, agent, action, g);
-                }
-            }
-            Some(crew) => {
-                let n = self.agents.len();
-                let size = n.div_ceil(pieces_for(n, crew.threads(), AGENTS_A_PIECE)).max(1);
+        let n = self.agents.len();
+        let cut = self.crew.as_ref().map(|c| (c, pieces_for(n, c.threads(), AGENTS_A_PIECE)));
+        match cut {
+            Some((crew, pieces)) if pieces > 1 => {
+                let size = n.div_ceil(pieces);
                 let chunks = self.agents.chunks_mut(size).zip(actions.chunks_mut(size)).zip(got.chunks_mut(size));
                 let pieces = Pieces::new(chunks.enumerate());
                 crew.run(&|me| {
@@ -361,6 +359,11 @@ impl AgentSet for Controllers {
                         }
                     });
                 });
+            }
+            _ => {
+                for (i, ((agent, action), g)) in self.agents.iter_mut().zip(actions.iter_mut()).zip(got).enumerate() {
+                    step_one(frame, i, agent, action, g);
+                }
             }
         }
         Ok(Answers::default())

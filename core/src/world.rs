@@ -16,8 +16,9 @@ use crate::radio::{Medium, MediumConfig, Node, Offer, RadioCounters};
 use crate::rng::{Rng, stream};
 use crate::scenario::{AgentRef, Color, Method, Role, Scenario};
 
-/// The fewest bodies a thread senses for at a time ([`World::sense_all_on`]).
-const BODIES_A_PIECE: usize = 8;
+/// The fewest bodies a thread senses for at a time ([`World::sense_all_on`]; fewer than two
+/// pieces' worth are sensed on the calling thread alone).
+const BODIES_A_PIECE: usize = 32;
 
 /// The e-puck's eight IR proximity sensors, angles from the heading (counter-clockwise
 /// positive): ps0 front-right ... ps7 front-left, as on the real robot.
@@ -720,12 +721,13 @@ impl World {
     /// readings: each is read from the world alone).
     pub fn sense_all_on(&mut self, out: &mut Vec<Sensors>, crew: &Crew) {
         let n = self.bodies.len();
-        if out.len() != n {
+        let pieces = pieces_for(n, crew.threads(), BODIES_A_PIECE);
+        if out.len() != n || pieces < 2 {
             // The first tick sizes the buffer; every later one overwrites it in place.
             return self.sense_all(out);
         }
         self.rebuild_grid();
-        let size = n.div_ceil(pieces_for(n, crew.threads(), BODIES_A_PIECE)).max(1);
+        let size = n.div_ceil(pieces);
         let pieces = Pieces::new(out.chunks_mut(size).enumerate());
         let world = &*self;
         crew.run(&|me| {

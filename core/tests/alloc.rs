@@ -1,5 +1,6 @@
 //! A counting allocator (per thread) shows what a steady-state tick allocates: nothing.
 mod counting;
+mod paper;
 
 use std::sync::Arc;
 
@@ -72,13 +73,14 @@ fn a_steady_state_tick_of_the_runner_allocates_nothing() {
     }
 }
 
-/// And on three threads (`Simulation::with_threads`): no thread of the crew allocates either,
-/// and handing out a tick's pieces takes nothing from the heap.
+/// And on three threads (`Simulation::with_threads`), with a swarm large enough to be cut in
+/// pieces (76 agents): no thread of the crew allocates either, and handing out a tick's pieces
+/// takes nothing from the heap. (Two methods: the one with workers alone and the one with
+/// every kind of agent; the controllers of all four are counted on one thread above.)
 #[test]
 fn a_steady_state_tick_on_three_threads_allocates_nothing() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper/exp2-3g3b.toml");
-    for m in Method::all() {
-        let sc = Arc::new(Scenario::load(std::path::Path::new(path)).expect("loads").with_overrides(None, Some(3000)));
+    for m in [Method::STATIC, Method::DECENTRALIZED] {
+        let sc = paper::with_workers(70, 1, 3000);
         let mut sim = Simulation::new(sc, m).with_threads(3).expect("threads start");
         sim.run(Some(800));
         let before = all_allocations();
