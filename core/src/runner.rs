@@ -307,7 +307,7 @@ pub struct Controllers {
 /// The fewest agents a thread is handed at a time: below two pieces' worth the agents are
 /// stepped on the calling thread alone (at 16 agents a tick lasts about 10 µs, and handing half
 /// of it to another core cost more than it saved: `bench --modes in-process,threads`).
-const AGENTS_A_PIECE: usize = 32;
+const AGENTS_A_PIECE: usize = 16;
 
 impl Controllers {
     pub fn new(agents: Vec<Agent>) -> Self {

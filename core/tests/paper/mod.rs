@@ -1,5 +1,5 @@
 //! The paper's experiment-2 scenario with another number of workers, for tests that need a
-//! swarm large enough to be cut in pieces (`Simulation::with_threads` steps 32 agents or fewer
+//! swarm large enough to be cut in pieces (`Simulation::with_threads` steps 16 agents or fewer
 //! on one thread).
 
 use std::sync::Arc;
