@@ -26,18 +26,16 @@ use std::time::{Duration, Instant};
 /// How long a thread watches for what it waits for before it blocks.
 pub const SPIN: Duration = Duration::from_micros(100);
 
-/// Watch `ready` for at most [`SPIN`]; whether it came true.
-fn watch(ready: impl Fn() -> bool) -> bool {
+/// Watch `ready` until it comes true, for at most [`SPIN`] (the caller looks again, under its
+/// lock, before it blocks: watching only saves the wake-up).
+fn watch(ready: impl Fn() -> bool) {
     let start = Instant::now();
-    loop {
+    while start.elapsed() < SPIN {
         for _ in 0..64 {
             if ready() {
-                return true;
+                return;
             }
             std::hint::spin_loop();
-        }
-        if start.elapsed() >= SPIN {
-            return ready();
         }
     }
 }
@@ -125,6 +123,12 @@ impl Crew {
         self.helpers.len() + 1
     }
 
+    /// Jobs run on the whole crew so far (a crew of one thread runs none: its jobs are plain
+    /// calls).
+    pub fn rounds(&self) -> u64 {
+        self.shared.round.load(Ordering::SeqCst)
+    }
+
     /// Run `job` on every thread of the crew at once, each told its number (the caller's is 0),
     /// and return when all have returned from it. A panic in any share is raised again here,
     /// after every share has ended.
@@ -134,9 +138,10 @@ impl Crew {
             return;
         }
         // SAFETY: only the lifetime is erased. Helpers call the closure between taking this
-        // round's job and decrementing `busy`, and this function does not return — nor unwind
-        // past `Finish`, whose drop waits — before `busy` is back to zero and the job taken
-        // away; so no helper touches the closure after the borrow ends.
+        // round's job and decrementing `busy`, and this function does not return before `busy`
+        // is back to zero and the job taken away (the caller's own share cannot unwind past
+        // that wait: it runs inside `catch_unwind`); so no helper touches the closure after the
+        // borrow ends.
         let erased = unsafe {
             std::mem::transmute::<*const (dyn Fn(usize) + Sync + '_), *const (dyn Fn(usize) + Sync + 'static)>(job)
         };
@@ -148,9 +153,8 @@ impl Crew {
             self.shared.round.fetch_add(1, Ordering::SeqCst);
         }
         self.shared.start.notify_all();
-        let finish = Finish(&self.shared);
         let mine = catch_unwind(AssertUnwindSafe(|| job(0)));
-        let helper_panicked = finish.wait();
+        let helper_panicked = self.wait_helpers();
         if let Err(p) = mine {
             resume_unwind(p);
         }
@@ -158,34 +162,21 @@ impl Crew {
     }
 }
 
-/// Waits, when dropped, until every helper has finished the current job, then takes it away.
-struct Finish<'a>(&'a Shared);
-
-impl Finish<'_> {
-    /// Wait now; whether a helper's share panicked.
-    fn wait(self) -> bool {
-        let panicked = self.wait_all();
-        std::mem::forget(self);
-        panicked
-    }
-
-    fn wait_all(&self) -> bool {
-        let busy = || self.0.busy.load(Ordering::SeqCst) > 0;
+impl Crew {
+    /// Wait until every helper has finished the current job, then take it away; whether a
+    /// helper's share panicked.
+    fn wait_helpers(&self) -> bool {
+        let shared = &*self.shared;
+        let busy = || shared.busy.load(Ordering::SeqCst) > 0;
         watch(|| !busy());
-        let mut s = self.0.lock();
+        let mut s = shared.lock();
         // A helper that finishes takes the lock before it notifies: no wake-up is lost between
         // this look and the wait.
         while busy() {
-            s = self.0.done.wait(s).unwrap_or_else(PoisonError::into_inner);
+            s = shared.done.wait(s).unwrap_or_else(PoisonError::into_inner);
         }
         s.job = None;
         s.panicked
-    }
-}
-
-impl Drop for Finish<'_> {
-    fn drop(&mut self) {
-        self.wait_all();
     }
 }
 
@@ -332,13 +323,13 @@ mod tests {
     }
 
     #[test]
-    fn a_thread_that_does_nothing_leaves_its_share_to_the_others() {
+    fn threads_that_do_nothing_leave_their_shares_to_the_caller() {
         let crew = Crew::new(3).expect("threads start");
         let mut out = vec![0u8; 100];
         let pieces = Pieces::new(out.chunks_mut(10));
-        // Thread 1 never asks for a piece; 0 and 2 do its share too.
+        // Threads 1 and 2 never ask for a piece; the caller does their shares too.
         crew.run(&|me| {
-            if me != 1 {
+            if me == 0 {
                 pieces.drain(me, 3, |chunk| chunk.iter_mut().for_each(|x| *x += 1));
             }
         });
@@ -346,28 +337,57 @@ mod tests {
     }
 
     #[test]
+    fn shares_are_contiguous_runs_of_pieces_that_cover_them_all() {
+        let pieces = Pieces::new(0..10);
+        let shares: Vec<_> = (0..3).map(|t| pieces.share(t, 3)).collect();
+        assert_eq!(shares, vec![0..3, 3..6, 6..10]);
+        assert_eq!(Pieces::new(0..8).share(1, 2), 4..8);
+        assert_eq!(Pieces::new(0..1).share(0, 1), 0..1);
+        // Each thread starts with its own share, in order, then the others' from their ends.
+        let order = Mutex::new(Vec::new());
+        pieces.drain(1, 3, |p| order.lock().expect("lock").push(p));
+        assert_eq!(order.into_inner().expect("lock"), vec![3, 4, 5, 9, 8, 7, 6, 2, 1, 0]);
+    }
+
+    #[test]
     fn a_panic_in_a_share_reaches_the_caller_after_every_share_ended() {
-        let crew = Crew::new(2).expect("threads start");
-        let ended = AtomicUsize::new(0);
-        let calls = AtomicUsize::new(0);
-        let r = catch_unwind(AssertUnwindSafe(|| {
+        for failing in [0, 1] {
+            let crew = Crew::new(2).expect("threads start");
+            let ended = AtomicUsize::new(0);
+            let r = catch_unwind(AssertUnwindSafe(|| {
+                crew.run(&|me| {
+                    if me == failing {
+                        panic!("a share fails");
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                    ended.fetch_add(1, Ordering::SeqCst);
+                });
+            }));
+            assert!(r.is_err(), "thread {failing}'s panic is raised in the caller");
+            assert_eq!(ended.load(Ordering::SeqCst), 1, "the other share ran to its end first");
+            // And the crew still works.
+            let ran = AtomicUsize::new(0);
             crew.run(&|_| {
-                // The second thread to call panics; the other one finishes its share.
-                if calls.fetch_add(1, Ordering::SeqCst) == 1 {
-                    panic!("a share fails");
-                }
-                std::thread::sleep(std::time::Duration::from_millis(20));
-                ended.fetch_add(1, Ordering::SeqCst);
+                ran.fetch_add(1, Ordering::SeqCst);
             });
-        }));
-        assert!(r.is_err(), "the panic is raised in the caller");
-        assert_eq!(ended.load(Ordering::SeqCst), 1, "the other share ran to its end first");
-        // And the crew still works.
-        let ran = AtomicUsize::new(0);
-        crew.run(&|_| {
-            ran.fetch_add(1, Ordering::SeqCst);
-        });
-        assert_eq!(ran.into_inner(), 2);
+            assert_eq!(ran.into_inner(), 2);
+            assert_eq!(crew.rounds(), 2);
+        }
+    }
+
+    #[test]
+    fn a_crew_dropped_has_ended_its_threads() {
+        let crew = Crew::new(3).expect("threads start");
+        assert_eq!(format!("{crew:?}"), "Crew { threads: 3 }");
+        assert_eq!(format!("{:?}", Pieces::new(0..5)), "Pieces { len: 5 }");
+        let shared = Arc::downgrade(&crew.shared);
+        crew.run(&|_| {});
+        drop(crew);
+        assert!(shared.upgrade().is_none(), "every helper let go of the crew's state: it has ended");
+        // One thread: no helpers, and a job is a plain call.
+        let one = Crew::new(1).expect("no threads to start");
+        one.run(&|me| assert_eq!(me, 0));
+        assert_eq!((one.threads(), one.rounds()), (1, 0));
     }
 
     #[test]

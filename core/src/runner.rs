@@ -411,6 +411,12 @@ impl Runner<Controllers> {
         self.agents.threads()
     }
 
+    /// Jobs handed to the threads so far: per tick, one for the sensing and one for the
+    /// stepping, each only when there are enough bodies or agents to cut in pieces.
+    pub fn thread_rounds(&self) -> u64 {
+        self.agents.crew.as_ref().map_or(0, Crew::rounds)
+    }
+
     /// One tick.
     pub fn step(&mut self) {
         let Ok(()) = self.tick(&mut ());
