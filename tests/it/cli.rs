@@ -107,6 +107,32 @@ fn an_in_process_run_on_two_threads_is_the_run_on_one() {
 }
 
 #[test]
+fn bench_measures_in_process_on_threads_beside_one() {
+    let o = output(chapar().args([
+        "bench",
+        "--robots",
+        "40",
+        "--ticks",
+        "30",
+        "--modes",
+        "in-process,threads",
+        "--threads",
+        "3",
+        "--json",
+    ]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: Vec<serde_json::Value> =
+        stdout(&o).lines().map(|l| serde_json::from_str(l).expect("a JSON row")).collect();
+    let seen: Vec<(&str, u64)> =
+        rows.iter().filter_map(|r| Some((r["mode"].as_str()?, r["threads"].as_u64()?))).collect();
+    assert_eq!(seen, vec![("in-process", 1), ("threads", 3)]);
+    assert!(rows.iter().all(|r| r["ticks"] == 30 && r["ticks_per_s"].as_f64().is_some_and(|v| v > 0.0)));
+    let o = output(chapar().args(["bench", "--modes", "threads", "--threads", "0"]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("0 threads is too few"), "{}", stderr(&o));
+}
+
+#[test]
 fn a_kill_that_hits_nobody_is_refused_before_anything_starts() {
     let scenario = repo("scenarios/paper/exp2-3g3b.toml");
     for (args, why) in [
