@@ -160,6 +160,13 @@ impl Crew {
         }
         assert!(!helper_panicked, "a crew thread's share of the job panicked");
     }
+
+    /// Do `work` on every piece of `pieces`, on every thread of the crew at once (each its own
+    /// share first: [`Pieces::drain`]).
+    pub fn run_pieces<T: Send>(&self, pieces: &Pieces<T>, work: impl Fn(T) + Sync) {
+        let threads = self.threads();
+        self.run(&|me| pieces.drain(me, threads, &work));
+    }
 }
 
 impl Crew {

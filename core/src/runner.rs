@@ -314,12 +314,6 @@ impl Controllers {
         Controllers { agents, crew: None }
     }
 
-    /// Step the agents on `crew` (none: on the calling thread alone).
-    pub fn on(mut self, crew: Option<Crew>) -> Self {
-        self.crew = crew.filter(|c| c.threads() > 1);
-        self
-    }
-
     /// Threads the agents are stepped on.
     pub fn threads(&self) -> usize {
         self.crew.as_ref().map_or(1, Crew::threads)
@@ -351,13 +345,11 @@ impl AgentSet for Controllers {
                 let size = n.div_ceil(pieces);
                 let chunks = self.agents.chunks_mut(size).zip(actions.chunks_mut(size)).zip(got.chunks_mut(size));
                 let pieces = Pieces::new(chunks.enumerate());
-                crew.run(&|me| {
-                    pieces.drain(me, crew.threads(), |(k, ((agents, actions), got))| {
-                        let each = agents.iter_mut().zip(actions.iter_mut()).zip(got.iter_mut()).enumerate();
-                        for (j, ((agent, action), g)) in each {
-                            step_one(frame, k * size + j, agent, action, g);
-                        }
-                    });
+                crew.run_pieces(&pieces, |(k, ((agents, actions), got))| {
+                    let each = agents.iter_mut().zip(actions.iter_mut()).zip(got.iter_mut()).enumerate();
+                    for (j, ((agent, action), g)) in each {
+                        step_one(frame, k * size + j, agent, action, g);
+                    }
                 });
             }
             _ => {
@@ -401,8 +393,8 @@ impl Runner<Controllers> {
     /// Step the agents and sense for them on `threads` threads of this process (1: this one
     /// alone). The results are the same whatever the number.
     pub fn with_threads(mut self, threads: usize) -> std::io::Result<Self> {
-        let crew = if threads > 1 { Some(Crew::new(threads)?) } else { None };
-        self.agents = std::mem::replace(&mut self.agents, Controllers::new(Vec::new())).on(crew);
+        // A crew of one thread would run its jobs as plain calls: none is kept.
+        self.agents.crew = Some(Crew::new(threads)?).filter(|c| c.threads() > 1);
         Ok(self)
     }
 

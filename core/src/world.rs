@@ -730,12 +730,10 @@ impl World {
         let size = n.div_ceil(pieces);
         let pieces = Pieces::new(out.chunks_mut(size).enumerate());
         let world = &*self;
-        crew.run(&|me| {
-            pieces.drain(me, crew.threads(), |(k, chunk)| {
-                for (j, s) in chunk.iter_mut().enumerate() {
-                    *s = world.sense(k * size + j);
-                }
-            });
+        crew.run_pieces(&pieces, |(k, chunk)| {
+            for (j, s) in chunk.iter_mut().enumerate() {
+                *s = world.sense(k * size + j);
+            }
         });
     }
 
