@@ -128,6 +128,13 @@ pub fn ray_exit(bounds: &Rect, origin: Vec2, dir: Vec2) -> f64 {
 
 /// Wrap an angle into (-π, π].
 pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    // Already there (nearly always: a heading after one sub-step's turn): `a % TAU` would be
+    // `a` itself, exactly, and the rest leaves it; the remainder is a call into compiler-builtins'
+    // `fmod` (3 % of an in-process tick's instructions at a thousand workers).
+    if a > -PI && a <= PI {
+        return a;
+    }
     let mut a = a % std::f64::consts::TAU;
     if a > std::f64::consts::PI {
         a -= std::f64::consts::TAU;
@@ -137,12 +144,144 @@ pub fn wrap_angle(a: f64) -> f64 {
     a
 }
 
+/// A fixed list of rectangles (the spots), indexed by where they are: which is the first of
+/// them, in list order, that contains a point — the answer of a search of the whole list — is
+/// looked for among the rectangles that meet the point's cell only.
+///
+/// Every robot's ground sensor and the world's reading of every action ask it, every tick:
+/// searching all 600 spots of the thousand-worker arena was a fifth of an in-process tick's
+/// instructions (`valgrind --tool=callgrind`).
+///
+/// Why the cell's list is enough: the cell of a coordinate is the floor of `(v - origin) /
+/// cell_m`, and subtracting the same number and dividing by the same positive number are
+/// monotone in floating point, as is the floor; so for a point `p` in a rectangle (`min ≤ p ≤
+/// max` on each axis) the cell of `p` lies between the cells of `min` and `max`, and the
+/// rectangle is filed in every cell of that range (clamped to the grid, which a cell of the
+/// grid's is within). A point outside the grid, or not a number, is searched through the whole
+/// list. Each cell lists its rectangles in list order, so the first of them that contains the
+/// point is the first of the list that does.
+#[derive(Debug, Clone)]
+pub struct RectIndex {
+    rects: Vec<Rect>,
+    origin: Vec2,
+    cell_m: f64,
+    cols: usize,
+    rows: usize,
+    /// The rectangles of cell `c` are `items[starts[c]..starts[c + 1]]`, ascending.
+    starts: Vec<u32>,
+    items: Vec<u32>,
+}
+
+/// Cells of a [`RectIndex`] along its longer side.
+const RECT_INDEX_CELLS: usize = 64;
+
+impl RectIndex {
+    /// Index `rects` over the cells of `bounds` (square cells, [`RECT_INDEX_CELLS`] along the
+    /// longer side).
+    pub fn new(bounds: Rect, rects: impl IntoIterator<Item = Rect>) -> Self {
+        let rects: Vec<Rect> = rects.into_iter().collect();
+        let size = bounds.size();
+        let side = size.x.max(size.y);
+        let cell_m = if side.is_finite() && side > 0.0 { side / RECT_INDEX_CELLS as f64 } else { 1.0 };
+        let count = |len: f64| ((len / cell_m).ceil() as usize).clamp(1, RECT_INDEX_CELLS);
+        let (cols, rows) = (count(size.x), count(size.y));
+        let mut index = RectIndex {
+            rects: Vec::new(),
+            origin: bounds.min,
+            cell_m,
+            cols,
+            rows,
+            starts: Vec::new(),
+            items: Vec::new(),
+        };
+        // The cells each rectangle is filed in (a rectangle that is not a number contains
+        // nothing and is filed nowhere), counted, then written cell by cell in list order.
+        let spans: Vec<Option<[usize; 4]>> = rects.iter().map(|r| index.span(r)).collect();
+        let mut starts = vec![0u32; cols * rows + 1];
+        for [x0, x1, y0, y1] in spans.iter().flatten().copied() {
+            for cy in y0..=y1 {
+                for cx in x0..=x1 {
+                    starts[cy * cols + cx + 1] += 1;
+                }
+            }
+        }
+        for c in 1..starts.len() {
+            starts[c] += starts[c - 1];
+        }
+        let mut cursor = starts.clone();
+        let mut items = vec![0u32; starts[cols * rows] as usize];
+        for (i, span) in spans.iter().enumerate() {
+            let Some([x0, x1, y0, y1]) = *span else { continue };
+            for cy in y0..=y1 {
+                for cx in x0..=x1 {
+                    let slot = &mut cursor[cy * cols + cx];
+                    items[*slot as usize] = i as u32;
+                    *slot += 1;
+                }
+            }
+        }
+        (index.rects, index.starts, index.items) = (rects, starts, items);
+        index
+    }
+
+    /// Where `v` falls along an axis, in cells from `origin` (the cell is its floor).
+    fn raw_cell(&self, v: f64, origin: f64) -> f64 {
+        (v - origin) / self.cell_m
+    }
+
+    /// The cell of `q` (a [`RectIndex::raw_cell`]) if within `0..n`.
+    fn cell_within(q: f64, n: usize) -> Option<usize> {
+        // `q as usize` truncates, the floor for q ≥ 0 (and saturates far out).
+        (q >= 0.0).then_some(q as usize).filter(|&c| c < n)
+    }
+
+    /// The cell of `q`, clamped to `0..n` (NaN to 0).
+    fn cell_clamped(q: f64, n: usize) -> usize {
+        (q as usize).min(n - 1)
+    }
+
+    /// The cells a rectangle is filed in: columns `x0..=x1`, rows `y0..=y1`.
+    fn span(&self, r: &Rect) -> Option<[usize; 4]> {
+        if [r.min.x, r.min.y, r.max.x, r.max.y].iter().any(|v| v.is_nan()) {
+            return None;
+        }
+        let (qx0, qx1) = (self.raw_cell(r.min.x, self.origin.x), self.raw_cell(r.max.x, self.origin.x));
+        let (qy0, qy1) = (self.raw_cell(r.min.y, self.origin.y), self.raw_cell(r.max.y, self.origin.y));
+        let [x0, x1] = [qx0, qx1].map(|q| Self::cell_clamped(q, self.cols));
+        let [y0, y1] = [qy0, qy1].map(|q| Self::cell_clamped(q, self.rows));
+        (x0 <= x1 && y0 <= y1).then_some([x0, x1, y0, y1])
+    }
+
+    /// The rectangles of `p`'s cell, or none if `p` is outside the grid (or not a number).
+    fn cell_items(&self, p: Vec2) -> Option<&[u32]> {
+        let cx = Self::cell_within(self.raw_cell(p.x, self.origin.x), self.cols)?;
+        let cy = Self::cell_within(self.raw_cell(p.y, self.origin.y), self.rows)?;
+        let c = cy * self.cols + cx;
+        Some(&self.items[self.starts[c] as usize..self.starts[c + 1] as usize])
+    }
+
+    /// The index of the first rectangle that contains `p`.
+    pub fn first_containing(&self, p: Vec2) -> Option<usize> {
+        match self.cell_items(p) {
+            Some(items) => items.iter().map(|&i| i as usize).find(|&i| self.rects[i].contains(p)),
+            None => self.rects.iter().position(|r| r.contains(p)),
+        }
+    }
+
+    /// How many rectangles a search at `p` looks at (`None`: all of them).
+    #[cfg(test)]
+    fn candidates(&self, p: Vec2) -> Option<usize> {
+        self.cell_items(p).map(<[u32]>::len)
+    }
+}
+
 /// A uniform grid over a rectangle, holding item indices per cell. Rebuilt whole each time;
 /// its buffers are kept between rebuilds so steady-state use does not allocate.
 #[derive(Debug, Clone)]
 pub struct Grid {
     origin: Vec2,
     cell_m: f64,
+    widest_cell_m: f64,
     cols: usize,
     rows: usize,
     /// Items of cell `c` are `items[starts[c]..starts[c + 1]]` (a counting sort: two passes,
@@ -159,9 +298,11 @@ impl Grid {
         let size = bounds.size();
         let cols = ((size.x / cell_m).ceil() as usize).clamp(1, 4096);
         let rows = ((size.y / cell_m).ceil() as usize).clamp(1, 4096);
+        let last = |len: f64, n: usize| len - (n - 1) as f64 * cell_m;
         Self {
             origin: bounds.min,
             cell_m,
+            widest_cell_m: cell_m.max(last(size.x, cols)).max(last(size.y, rows)),
             cols,
             rows,
             starts: vec![0; cols * rows + 1],
@@ -169,6 +310,13 @@ impl Grid {
             keyed: Vec::new(),
             cursor: vec![0; cols * rows + 1],
         }
+    }
+
+    /// The widest a cell is over the bounds, along either axis: the side asked for, or more in
+    /// the last column or row when the grid would have had more than 4,096 a side (the border
+    /// cells take what lies beyond them).
+    pub fn widest_cell_m(&self) -> f64 {
+        self.widest_cell_m
     }
 
     /// The cell of `p`, the border cells taking what lies beyond them. A cast to `usize`
@@ -361,6 +509,15 @@ mod tests {
     }
 
     #[test]
+    fn a_grid_knows_its_widest_cell() {
+        let b = |w: f64, h: f64| Rect { min: Vec2::new(-2.0, 3.0), max: Vec2::new(-2.0 + w, 3.0 + h) };
+        assert_eq!(Grid::new(b(10.0, 4.0), 0.5).widest_cell_m(), 0.5);
+        // 4,095 cells of a metre, then the last column takes the remaining 905 m.
+        assert_eq!(Grid::new(b(5000.0, 4.0), 1.0).widest_cell_m(), 905.0);
+        assert_eq!(Grid::new(b(4.0, 6000.0), 1.0).widest_cell_m(), 1905.0);
+    }
+
+    #[test]
     fn grid_finds_neighbours() {
         let b = Rect { min: Vec2::zeros(), max: Vec2::new(10.0, 10.0) };
         let mut g = Grid::new(b, 1.0);
@@ -378,6 +535,120 @@ mod tests {
         let mut all = Vec::new();
         g.for_each_near(Vec2::new(5.0, 5.0), 100.0, |i| all.push(i));
         assert_eq!(all, vec![9, 7, 3], "cells in order, each item once");
+    }
+
+    /// [`RectIndex::first_containing`] must answer as this does.
+    fn first_by_scan(rects: &[Rect], p: Vec2) -> Option<usize> {
+        rects.iter().position(|r| r.contains(p))
+    }
+
+    /// Points where an index could go wrong: each rectangle's corners and centre, a hair either
+    /// side of each corner, the cell boundaries near them, outside the grid, and not numbers.
+    fn probes(bounds: &Rect, rects: &[Rect]) -> Vec<Vec2> {
+        let mut xs = vec![bounds.min.x, bounds.max.x, bounds.min.x - 1.0, bounds.max.x + 1.0, f64::NAN, f64::INFINITY];
+        let mut ys = vec![bounds.min.y, bounds.max.y, bounds.min.y - 1.0, bounds.max.y + 1.0, f64::NAN, -f64::INFINITY];
+        for r in rects {
+            for v in [r.min.x, r.max.x] {
+                xs.extend([v, v.next_up(), v.next_down()]);
+            }
+            for v in [r.min.y, r.max.y] {
+                ys.extend([v, v.next_up(), v.next_down()]);
+            }
+            xs.push(r.center().x);
+            ys.push(r.center().y);
+        }
+        let mut points: Vec<Vec2> = Vec::new();
+        for (k, &x) in xs.iter().enumerate() {
+            // Every x with a spread of the ys (all of them would be quadratic in the rectangles).
+            for &y in ys.iter().skip(k % 3).step_by(3) {
+                points.push(Vec2::new(x, y));
+            }
+        }
+        points
+    }
+
+    #[test]
+    fn a_rect_index_answers_the_first_rect_that_contains_a_point_as_a_scan_does() {
+        // 5 x 3 m: cells of 5/64 m. Rectangles with edges on cell boundaries (exact multiples of
+        // the cell), overlapping ones (the first in the list wins), one bigger than the arena,
+        // one half outside, one outside, one a single point, one with min > max, one not a number.
+        let bounds = Rect { min: Vec2::new(-1.0, 2.0), max: Vec2::new(4.0, 5.0) };
+        let cell = 5.0 / 64.0;
+        let at = |x: f64, y: f64, w: f64, h: f64| Rect { min: Vec2::new(x, y), max: Vec2::new(x + w, y + h) };
+        let rects = vec![
+            at(-1.0 + 3.0 * cell, 2.0 + 5.0 * cell, 4.0 * cell, 2.0 * cell),
+            at(-1.0 + 5.0 * cell, 2.0 + 6.0 * cell, 4.0 * cell, 4.0 * cell),
+            at(0.5, 3.0, 0.3, 0.3),
+            at(0.6, 3.1, 0.3, 0.3),
+            at(-3.0, 1.0, 10.0, 10.0),
+            at(3.8, 4.8, 1.0, 1.0),
+            at(10.0, 10.0, 1.0, 1.0),
+            at(1.0, 4.0, 0.0, 0.0),
+            Rect { min: Vec2::new(2.0, 3.0), max: Vec2::new(1.9, 3.5) },
+            Rect { min: Vec2::new(f64::NAN, 3.0), max: Vec2::new(2.0, 3.5) },
+        ];
+        for n in [0, 1, 2, 4, rects.len()] {
+            // (Without the big rectangle, most points are in none.)
+            let list: Vec<Rect> = rects[..n].iter().copied().filter(|r| n < 5 || r.size().x != 10.0).collect();
+            let index = RectIndex::new(bounds, list.iter().copied());
+            for p in probes(&bounds, &list) {
+                assert_eq!(index.first_containing(p), first_by_scan(&list, p), "{n} rects, at {p:?}");
+            }
+        }
+        // The point rectangle and the corners of the first: found on their very boundary.
+        let index = RectIndex::new(bounds, rects.iter().copied());
+        assert_eq!(index.first_containing(Vec2::new(1.0, 4.0)), Some(4), "the big one comes first");
+        let index = RectIndex::new(bounds, rects[..4].iter().copied().chain([rects[7]]));
+        assert_eq!(index.first_containing(Vec2::new(1.0, 4.0)), Some(4));
+        assert_eq!(index.first_containing(rects[0].min), Some(0));
+        assert_eq!(index.first_containing(Vec2::new(rects[0].min.x.next_down(), rects[0].min.y)), None);
+        assert_eq!(index.first_containing(rects[0].max), Some(0));
+        assert_eq!(
+            index.first_containing(Vec2::new(rects[0].max.x.next_up(), rects[0].max.y)),
+            Some(1),
+            "into the next"
+        );
+        // Overlap: the earlier of the two.
+        assert_eq!(index.first_containing(Vec2::new(0.65, 3.15)), Some(2));
+        assert_eq!(index.first_containing(Vec2::new(0.85, 3.35)), Some(3));
+        // A point in no rectangle's cells compares with none of them.
+        assert_eq!(index.candidates(Vec2::new(3.5, 2.5)), Some(0));
+        assert_eq!(index.candidates(Vec2::new(0.65, 3.15)), Some(2));
+        assert_eq!(index.candidates(Vec2::new(f64::NAN, 3.0)), None, "searched whole");
+        // Bounds of no size, or not numbers: every point is searched through the whole list.
+        for b in [
+            Rect { min: Vec2::new(1.0, 1.0), max: Vec2::new(1.0, 1.0) },
+            Rect { min: Vec2::repeat(f64::NAN), max: Vec2::repeat(1.0) },
+        ] {
+            let index = RectIndex::new(b, rects.iter().copied());
+            for p in probes(&bounds, &rects) {
+                assert_eq!(index.first_containing(p), first_by_scan(&rects, p), "bounds {b:?}, at {p:?}");
+            }
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(200))]
+        #[test]
+        fn a_rect_index_of_random_spots_answers_as_a_scan_does(
+            (w, h) in (0.5f64..40.0, 0.5f64..40.0),
+            spots in proptest::collection::vec((0.0f64..1.1, 0.0f64..1.1, 0.0f64..0.2, 0.0f64..0.2), 0..40),
+            points in proptest::collection::vec((-0.05f64..1.05, -0.05f64..1.05), 0..100),
+        ) {
+            let bounds = Rect { min: Vec2::new(-0.5 * w, 1.0), max: Vec2::new(0.5 * w, 1.0 + h) };
+            let rects: Vec<Rect> = spots
+                .iter()
+                .map(|&(x, y, sw, sh)| {
+                    let min = bounds.min + Vec2::new(x * w, y * h);
+                    Rect { min, max: min + Vec2::new(sw * w, sh * h) }
+                })
+                .collect();
+            let index = RectIndex::new(bounds, rects.iter().copied());
+            let random = points.iter().map(|&(x, y)| bounds.min + Vec2::new(x * w, y * h));
+            for p in random.chain(probes(&bounds, &rects)) {
+                proptest::prop_assert_eq!(index.first_containing(p), first_by_scan(&rects, p), "at {:?}", p);
+            }
+        }
     }
 
     #[test]

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::crew::{Crew, Pieces, pieces_for};
-use crate::geometry::{Grid, Rect, Vec2, ray_circle, ray_exit, wrap_angle};
+use crate::geometry::{Grid, Rect, RectIndex, Vec2, ray_circle, ray_exit, wrap_angle};
 use crate::radio::{Medium, MediumConfig, Node, Offer, RadioCounters};
 use crate::rng::{Rng, stream};
 use crate::scenario::{AgentRef, Color, Method, Role, Scenario};
@@ -388,6 +388,11 @@ struct Stepper {
     /// reads them here instead of calling libm again.
     trig: Vec<(f64, f64, f64)>,
     blocked: Vec<bool>,
+    /// Per body, the bodies the physics tests its moves against this tick: those of the grid
+    /// near where it starts the tick (`near_from`), `near[near_starts[i]..near_starts[i + 1]]`.
+    near: Vec<u32>,
+    near_starts: Vec<u32>,
+    near_from: Vec<Vec2>,
     nodes: Vec<Node>,
     offers: Vec<Offer>,
     /// Where each offer's message went in the delivery (it is written once, when first heard).
@@ -401,6 +406,8 @@ struct Stepper {
 #[derive(Debug, Clone)]
 pub struct World {
     scenario: Arc<Scenario>,
+    /// The scenario's spots by where they are (for [`World::spot_at`]).
+    spot_index: RectIndex,
     method: Method,
     tick: u64,
     info: Vec<AgentInfo>,
@@ -522,6 +529,9 @@ impl World {
             grid_fresh: false,
             trig: vec![(f64::NAN, 0.0, 0.0); n],
             blocked: vec![false; n],
+            near: Vec::new(),
+            near_starts: Vec::with_capacity(n + 1),
+            near_from: Vec::with_capacity(n),
             nodes: Vec::with_capacity(n),
             offers: Vec::with_capacity(n),
             slot_of_offer: Vec::with_capacity(n),
@@ -538,6 +548,7 @@ impl World {
             .filter_map(|f| info.iter().position(|a| a.agent == f.target).map(|i| (f.tick, i)))
             .collect();
         let mut world = World {
+            spot_index: RectIndex::new(scenario.arena, scenario.spots.iter().map(|s| s.rect)),
             trips: vec![None; n],
             planned,
             scenario,
@@ -553,6 +564,8 @@ impl World {
             stepper,
         };
         world.hash_poses();
+        let room = world.near_capacity();
+        world.stepper.near.reserve(room);
         world
     }
 
@@ -609,9 +622,9 @@ impl World {
         }
     }
 
-    /// The spot whose area contains `p`, if any.
+    /// The spot whose area contains `p`, if any (the first in the scenario's order).
     pub fn spot_at(&self, p: Vec2) -> Option<u16> {
-        self.scenario.spots.iter().find(|s| s.rect.contains(p)).map(|s| s.id)
+        self.spot_index.first_containing(p).map(|i| self.scenario.spots[i].id)
     }
 
     /// Mark an agent failed (PAPER F1): it stops, stays where it is as an obstacle, and neither
@@ -833,6 +846,7 @@ impl World {
 
     fn apply_actions(&mut self, actions: &[Action]) {
         let tick = self.tick;
+        let (spot_index, spots) = (&self.spot_index, &self.scenario.spots);
         for (i, (b, a)) in self.bodies.iter_mut().zip(actions).enumerate() {
             if !b.alive {
                 continue;
@@ -844,7 +858,7 @@ impl World {
             b.wheels_rad_s =
                 if b.energy_ticks > 0.0 { [clamp(a.wheels_rad_s[0]), clamp(a.wheels_rad_s[1])] } else { [0.0; 2] };
             self.medium.counters.dropped_invalid += u64::from(a.invalid_rx);
-            let spot = self.scenario.spots.iter().find(|s| s.rect.contains(b.pos)).map(|s| s.id);
+            let spot = spot_index.first_containing(b.pos).map(|s| spots[s].id);
             if a.color.is_some() {
                 b.color = a.color;
             }
@@ -878,14 +892,14 @@ impl World {
         let dt = sc.framework.control_period_s / f64::from(sc.framework.physics_substeps);
         // How far any body can move in the whole tick: the grid is built once per tick, and a
         // query widened by this finds every body that can be in contact during the tick.
-        let max_step =
-            self.info.iter().map(|a| a.max_wheel_rad_s).fold(0.0, f64::max) * wheel_r * sc.framework.control_period_s;
+        let max_step = self.max_step();
         let inner = Rect { min: sc.arena.min + Vec2::repeat(r), max: sc.arena.max - Vec2::repeat(r) };
         self.stepper.blocked.iter_mut().for_each(|b| *b = false);
         if !self.stepper.grid_fresh {
             self.rebuild_grid();
         }
         self.stepper.trig.resize(self.bodies.len(), (f64::NAN, 0.0, 0.0));
+        self.find_near();
         for _ in 0..sc.framework.physics_substeps {
             for i in 0..self.bodies.len() {
                 let b = self.bodies[i];
@@ -935,6 +949,66 @@ impl World {
         }
     }
 
+    /// How far any body can move in a tick: the fastest wheels straight ahead.
+    fn max_step(&self) -> f64 {
+        let sc = &self.scenario;
+        self.info.iter().map(|a| a.max_wheel_rad_s).fold(0.0, f64::max)
+            * sc.robot.wheel_radius_m
+            * sc.framework.control_period_s
+    }
+
+    /// For every body that moves this tick, the bodies the grid (built where they all start the
+    /// tick) holds near where it starts: within `2r + 2·max_step` and [`NEAR_MARGIN_M`] along
+    /// each axis, cell-wise (see [`World::is_free`]).
+    fn find_near(&mut self) {
+        let reach = 2.0 * self.scenario.robot.radius_m + 2.0 * self.max_step() + NEAR_MARGIN_M;
+        let Stepper { grid, near, near_starts, near_from, .. } = &mut self.stepper;
+        near.clear();
+        near_starts.clear();
+        near_from.clear();
+        for b in &self.bodies {
+            near_starts.push(near.len() as u32);
+            near_from.push(b.pos);
+            if b.alive && b.solid && b.wheels_rad_s != [0.0, 0.0] {
+                grid.for_each_near(b.pos, reach, |j| near.push(j));
+            }
+        }
+        near_starts.push(near.len() as u32);
+    }
+
+    /// The most bodies all the lists of [`World::find_near`] hold together, so that they are
+    /// given their room once (no tick allocates). A list holds the bodies of the grid's cells
+    /// that a square of half-side `reach` touches: a span of at most `2·reach` and two of the
+    /// widest cells a side.
+    /// The grid holds solid bodies, which never overlap: their centres are `2r` apart or more,
+    /// so no two lie in one half-open square of side `r·√2` (its diagonal is `2r`), and a span
+    /// `L` is covered by `⌈L / side⌉ + 1` of them along each axis (the side shortened by a
+    /// thousandth for the rounding of positions). At most every body, for each of them.
+    fn near_capacity(&self) -> usize {
+        let r = self.scenario.robot.radius_m;
+        let reach = 2.0 * r + 2.0 * self.max_step() + NEAR_MARGIN_M;
+        let span = 2.0 * reach + 2.0 * self.stepper.grid.widest_cell_m();
+        let side = 0.999 * r * std::f64::consts::SQRT_2;
+        let per_axis = (span / side).ceil() + 1.0;
+        let n = self.bodies.len();
+        // (A cast saturates: a huge count, or NaN as 0, then the smaller of it and `n`.)
+        let per_body = if per_axis.is_finite() { ((per_axis * per_axis) as usize).min(n) } else { n };
+        n.saturating_mul(per_body)
+    }
+
+    /// Can body `i` stand at `p`: inside the walls, clear of the obstacles and of every other
+    /// body (as the bodies stand now).
+    ///
+    /// The other bodies are those the grid holds near `p`: within `2r + max_step` of it, so
+    /// that a body that moved since the grid was built (by at most `max_step` this tick) is
+    /// among them. Asking the grid at every sub-step and every step of a bisection was a fifth
+    /// of an in-process tick at a thousand workers (`callgrind`): the candidates are instead
+    /// the list [`World::find_near`] made once where `i` started, within `2r + 2·max_step` and
+    /// [`NEAR_MARGIN_M`] more. A position no farther than `max_step` plus that margin from
+    /// the start (every position a move tries: a body moves at most `max_step` in a tick) has
+    /// its whole square of the grid query inside the list's square, so the list holds every
+    /// body the query would, and the test of each is the same: the same answer. A position
+    /// farther out asks the grid, as before.
     fn is_free(&self, i: usize, p: Vec2, r: f64, inner: &Rect, max_step: f64) -> bool {
         if !inner.contains(p) {
             return false;
@@ -942,14 +1016,20 @@ impl World {
         if self.scenario.obstacles.iter().any(|o| o.overlaps_disc(p, r)) {
             return false;
         }
-        let mut free = true;
         let min2 = 4.0 * r * r;
-        self.stepper.grid.for_each_near(p, 2.0 * r + max_step, |j| {
+        let blocks = |j: u32| {
             let j = j as usize;
-            if j != i && (self.bodies[j].pos - p).norm_squared() < min2 {
-                free = false;
-            }
-        });
+            j != i && (self.bodies[j].pos - p).norm_squared() < min2
+        };
+        let st = &self.stepper;
+        let off = p - st.near_from[i];
+        let bound = max_step + 0.5 * NEAR_MARGIN_M;
+        if off.x.abs() <= bound && off.y.abs() <= bound {
+            let (a, b) = (st.near_starts[i] as usize, st.near_starts[i + 1] as usize);
+            return !st.near[a..b].iter().any(|&j| blocks(j));
+        }
+        let mut free = true;
+        st.grid.for_each_near(p, 2.0 * r + max_step, |j| free &= !blocks(j));
         free
     }
 
@@ -1039,6 +1119,11 @@ impl World {
         self.pose_hash = h;
     }
 }
+
+/// What the physics' lists of nearby bodies reach beyond where a body's moves can take it
+/// (see [`World::is_free`]): half of it for the rounding of positions, half for the rounding of
+/// the grid's squares.
+const NEAR_MARGIN_M: f64 = 1e-6;
 
 /// How far a start position is jittered inside its lattice cell, per axis. Cells are 2r + 2 cm
 /// wide: ±5 mm keeps neighbours and walls more than 5 mm clear.

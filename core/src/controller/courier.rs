@@ -99,7 +99,6 @@ impl Courier {
         let mut action = Action { status: Status::Relaying, ..Action::default() };
         let heard = super::merge_inbox(&mut self.table, inbox, &mut self.heard, &mut action.invalid_rx);
         let (new_rows, heard_station) = (heard.added > 0, heard.from_station);
-        let nearest = self.nearest_station(s.gps_m);
         // PAPER C2: every period (staggered by id, as floods are).
         let visit_due =
             self.p.periodic_visits && s.tick > 0 && s.tick % self.p.visit_period_ticks.max(1) == self.p.visit_phase;
@@ -108,8 +107,10 @@ impl Courier {
             Mode::Roaming => {
                 // PAPER C2 / PAPER K2: a new row sends us to the nearest station; method 3 also goes
                 // periodically (PAPER C2).
-                if let Some(station) = nearest
-                    && (new_rows || visit_due)
+                // (The nearest station is looked for only then: a search of every station of
+                // a long chain, every tick, was a third of a courier's own work.)
+                if (new_rows || visit_due)
+                    && let Some(station) = self.nearest_station(s.gps_m)
                 {
                     self.mode = Mode::ToStation { station };
                 }

@@ -840,3 +840,62 @@ fn planned_failures_are_listed_by_tick() {
     assert_eq!(w.planned_at(7).collect::<Vec<_>>(), vec![0]);
     assert!(w.planned_at(6).next().is_none() && w.planned_at(0).next().is_none());
 }
+
+#[test]
+fn every_move_the_physics_tries_is_judged_as_a_search_of_every_body_judges_it() {
+    // 100 workers and 30 fast couriers crowded into 2 x 2 m. After the lists of nearby bodies
+    // are made, every body moves by up to a tick's reach (as the others may, during the
+    // sub-steps); then positions around each body's start, within that reach (the list
+    // answers) and beyond it (the grid answers), are judged free or not as a search of every
+    // body and wall judges them.
+    let text = "[framework]\nseed = 8\n[arena]\nwidth_m = 2.0\nheight_m = 2.0\n[workers]\ncount = 100\n\
+                [couriers]\ncount = 30\nspeed_mps = 0.6\n";
+    let sc = Arc::new(Scenario::from_toml(text, "crowd.toml").expect("valid"));
+    let mut w = World::new(sc.clone(), Method::DECENTRALIZED);
+    let r = sc.robot.radius_m;
+    let inner = Rect { min: sc.arena.min + Vec2::repeat(r), max: sc.arena.max - Vec2::repeat(r) };
+    let max_step = w.max_step();
+    assert!(max_step > 4.0 * r, "couriers faster than a robot's width a tick: {max_step}");
+    let mut rng = Rng::stream(8, 77, 0);
+    let disc = |rng: &mut Rng, reach: f64| {
+        let (a, d) = (rng.range(-std::f64::consts::PI, std::f64::consts::PI), reach * rng.range(0.0, 1.0).sqrt());
+        Vec2::new(d * a.cos(), d * a.sin())
+    };
+    let (mut listed, mut asked, mut blocked) = (0, 0, 0);
+    for round in 0..20 {
+        for b in &mut w.bodies {
+            b.wheels_rad_s = if round % 4 == 3 { [0.0, 0.0] } else { [1.0, 1.0] };
+        }
+        w.rebuild_grid();
+        w.find_near();
+        let starts: Vec<Vec2> = w.bodies.iter().map(|b| b.pos).collect();
+        for (b, s) in w.bodies.iter_mut().zip(&starts) {
+            b.pos = s + disc(&mut rng, max_step);
+        }
+        for (i, start) in starts.iter().enumerate() {
+            if w.bodies[i].wheels_rad_s == [0.0, 0.0] {
+                continue; // no list: such a body is never moved
+            }
+            for k in 0..40 {
+                let reach = if k < 30 { max_step } else { 3.0 * max_step };
+                let p = start + disc(&mut rng, reach);
+                let by_search = inner.contains(p)
+                    && w.bodies.iter().enumerate().all(|(j, o)| j == i || (o.pos - p).norm_squared() >= 4.0 * r * r);
+                assert_eq!(w.is_free(i, p, r, &inner, max_step), by_search, "round {round}, body {i}, at {p:?}");
+                let off = p - start;
+                if off.x.abs().max(off.y.abs()) <= max_step {
+                    listed += 1
+                } else {
+                    asked += 1
+                }
+                blocked += usize::from(!by_search);
+            }
+        }
+        // Back where they started, then a tick of the real physics moves them on.
+        for (b, s) in w.bodies.iter_mut().zip(&starts) {
+            b.pos = *s;
+        }
+        drive(&mut w, [5.0, 4.0], 1);
+    }
+    assert!(listed > 10_000 && asked > 10_000 && blocked > 5_000, "{listed} listed, {asked} asked, {blocked} blocked");
+}
