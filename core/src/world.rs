@@ -525,7 +525,12 @@ impl World {
         );
         let n = info.len();
         let stepper = Stepper {
-            grid: Grid::new(sc.arena, 4.0 * sc.robot.radius_m),
+            // Cells of four robot widths: the sensing and the physics ask for squares of
+            // half-side 2r + sensor range and 2r + two ticks' reach (a few cells), and a grid
+            // rebuilt every tick costs its cells (two widths were 7 % more instructions at
+            // 10, 100 and 1,000 workers, `callgrind`). What a query finds does not depend on
+            // the cells: each caller checks distances and keeps no order of them.
+            grid: Grid::new(sc.arena, 8.0 * sc.robot.radius_m),
             grid_fresh: false,
             trig: vec![(f64::NAN, 0.0, 0.0); n],
             blocked: vec![false; n],
