@@ -194,11 +194,10 @@ impl RectIndex {
             starts: Vec::new(),
             items: Vec::new(),
         };
-        // The cells each rectangle is filed in (a rectangle that is not a number contains
-        // nothing and is filed nowhere), counted, then written cell by cell in list order.
-        let spans: Vec<Option<[usize; 4]>> = rects.iter().map(|r| index.span(r)).collect();
+        // The cells each rectangle is filed in, counted, then written cell by cell in list order.
+        let spans: Vec<[usize; 4]> = rects.iter().map(|r| index.span(r)).collect();
         let mut starts = vec![0u32; cols * rows + 1];
-        for [x0, x1, y0, y1] in spans.iter().flatten().copied() {
+        for &[x0, x1, y0, y1] in &spans {
             for cy in y0..=y1 {
                 for cx in x0..=x1 {
                     starts[cy * cols + cx + 1] += 1;
@@ -210,8 +209,7 @@ impl RectIndex {
         }
         let mut cursor = starts.clone();
         let mut items = vec![0u32; starts[cols * rows] as usize];
-        for (i, span) in spans.iter().enumerate() {
-            let Some([x0, x1, y0, y1]) = *span else { continue };
+        for (i, &[x0, x1, y0, y1]) in spans.iter().enumerate() {
             for cy in y0..=y1 {
                 for cx in x0..=x1 {
                     let slot = &mut cursor[cy * cols + cx];
@@ -241,15 +239,15 @@ impl RectIndex {
     }
 
     /// The cells a rectangle is filed in: columns `x0..=x1`, rows `y0..=y1`.
-    fn span(&self, r: &Rect) -> Option<[usize; 4]> {
-        if [r.min.x, r.min.y, r.max.x, r.max.y].iter().any(|v| v.is_nan()) {
-            return None;
-        }
+    ///
+    /// A rectangle that is not a number contains nothing: wherever it is filed (NaN's cell is
+    /// 0), a search passes over it; one with min > max on an axis has an empty range of cells.
+    fn span(&self, r: &Rect) -> [usize; 4] {
         let (qx0, qx1) = (self.raw_cell(r.min.x, self.origin.x), self.raw_cell(r.max.x, self.origin.x));
         let (qy0, qy1) = (self.raw_cell(r.min.y, self.origin.y), self.raw_cell(r.max.y, self.origin.y));
         let [x0, x1] = [qx0, qx1].map(|q| Self::cell_clamped(q, self.cols));
         let [y0, y1] = [qy0, qy1].map(|q| Self::cell_clamped(q, self.rows));
-        (x0 <= x1 && y0 <= y1).then_some([x0, x1, y0, y1])
+        [x0, x1, y0, y1]
     }
 
     /// The rectangles of `p`'s cell, or none if `p` is outside the grid (or not a number).

@@ -984,11 +984,11 @@ impl World {
     /// The most bodies all the lists of [`World::find_near`] hold together, so that they are
     /// given their room once (no tick allocates). A list holds the bodies of the grid's cells
     /// that a square of half-side `reach` touches: a span of at most `2·reach` and two of the
-    /// widest cells a side.
-    /// The grid holds solid bodies, which never overlap: their centres are `2r` apart or more,
-    /// so no two lie in one half-open square of side `r·√2` (its diagonal is `2r`), and a span
-    /// `L` is covered by `⌈L / side⌉ + 1` of them along each axis (the side shortened by a
-    /// thousandth for the rounding of positions). At most every body, for each of them.
+    /// widest cells a side. The grid holds solid bodies, which never overlap: their centres
+    /// are `2r` apart or more, so no two lie in one half-open square of side `r·√2` (its
+    /// diagonal is `2r`), and a span `L` is covered by `⌈L / side⌉ + 1` of them along each axis
+    /// (the side shortened by a thousandth for the rounding of positions). At most every body,
+    /// for each of them.
     fn near_capacity(&self) -> usize {
         let r = self.scenario.robot.radius_m;
         let reach = 2.0 * r + 2.0 * self.max_step() + NEAR_MARGIN_M;

@@ -899,3 +899,32 @@ fn every_move_the_physics_tries_is_judged_as_a_search_of_every_body_judges_it() 
     }
     assert!(listed > 10_000 && asked > 10_000 && blocked > 5_000, "{listed} listed, {asked} asked, {blocked} blocked");
 }
+
+#[test]
+fn the_lists_of_nearby_bodies_never_outgrow_the_room_given_to_them() {
+    // The densest packing of discs there is, a hexagonal lattice with the bodies touching, 600
+    // of them, every one moving: the lists of nearby bodies fit in the room reserved when the
+    // world was made (no tick allocates), and they are long (the test is a dense one).
+    let text = "[framework]\nseed = 4\n[arena]\nwidth_m = 4.0\nheight_m = 4.0\n[workers]\ncount = 600\n";
+    let sc = Arc::new(Scenario::from_toml(text, "packed.toml").expect("valid"));
+    let mut w = World::new(sc.clone(), Method::STATIC);
+    let r = sc.robot.radius_m;
+    let (dx, dy) = (2.0 * r * (1.0 + 1e-12), 2.0 * r * (1.0 + 1e-12) * 3f64.sqrt() / 2.0);
+    let per_row = 24;
+    for i in 0..600 {
+        let (row, col) = (i / per_row, i % per_row);
+        let x = 0.3 + dx * col as f64 + if row % 2 == 1 { dx / 2.0 } else { 0.0 };
+        place(&mut w, i, x, 0.3 + dy * row as f64, 0.0);
+    }
+    for b in &mut w.bodies {
+        b.wheels_rad_s = [1.0, 1.0];
+    }
+    let room = w.stepper.near.capacity();
+    assert!(room < 600 * 600, "the bound is below every body for each ({room})");
+    w.rebuild_grid();
+    w.find_near();
+    let st = &w.stepper;
+    let longest = st.near_starts.windows(2).map(|s| s[1] - s[0]).max().unwrap_or(0);
+    assert_eq!(st.near.capacity(), room, "{} listed in all, {longest} the longest", st.near.len());
+    assert!(longest > 60, "a dense crowd: {longest}");
+}
