@@ -6,6 +6,7 @@
 //! energy, apply faults, deliver radio, sense, record events. Agents are indexed densely:
 //! workers (ids 1..=n) first, then couriers, then the stations that exist under the method.
 
+use std::cell::Cell;
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
@@ -393,6 +394,9 @@ struct Stepper {
     near: Vec<u32>,
     near_starts: Vec<u32>,
     near_from: Vec<Vec2>,
+    /// Positions the physics judged by asking the grid, not a list, in the last tick (every
+    /// one it tries is within its list's reach, so this is 0; a test watches it).
+    grid_asks: u64,
     nodes: Vec<Node>,
     offers: Vec<Offer>,
     /// Where each offer's message went in the delivery (it is written once, when first heard).
@@ -537,6 +541,7 @@ impl World {
             near: Vec::new(),
             near_starts: Vec::with_capacity(n + 1),
             near_from: Vec::with_capacity(n),
+            grid_asks: 0,
             nodes: Vec::with_capacity(n),
             offers: Vec::with_capacity(n),
             slot_of_offer: Vec::with_capacity(n),
@@ -905,6 +910,7 @@ impl World {
         }
         self.stepper.trig.resize(self.bodies.len(), (f64::NAN, 0.0, 0.0));
         self.find_near();
+        let grid_asks = Cell::new(0);
         for _ in 0..sc.framework.physics_substeps {
             for i in 0..self.bodies.len() {
                 let b = self.bodies[i];
@@ -925,7 +931,7 @@ impl World {
                     self.stepper.trig[i] = (turned, sin_t, cos_t);
                     Vec2::new(rad * (sin_t - sin_h), -rad * (cos_t - cos_h))
                 };
-                let free = |p: Vec2| self.is_free(i, p, r, &inner, max_step);
+                let free = |p: Vec2| self.is_free(i, p, r, &inner, max_step, &grid_asks);
                 let target = b.pos + disp;
                 let (new_pos, blocked) = if free(target) {
                     (target, false)
@@ -946,6 +952,7 @@ impl World {
             }
         }
         self.stepper.grid_fresh = false;
+        self.stepper.grid_asks = grid_asks.get();
         for (i, blocked) in self.stepper.blocked.iter().enumerate() {
             if *blocked {
                 self.counters.collisions += 1;
@@ -1013,8 +1020,8 @@ impl World {
     /// the start (every position a move tries: a body moves at most `max_step` in a tick) has
     /// its whole square of the grid query inside the list's square, so the list holds every
     /// body the query would, and the test of each is the same: the same answer. A position
-    /// farther out asks the grid, as before.
-    fn is_free(&self, i: usize, p: Vec2, r: f64, inner: &Rect, max_step: f64) -> bool {
+    /// farther out asks the grid, as before, and counts in `asks`.
+    fn is_free(&self, i: usize, p: Vec2, r: f64, inner: &Rect, max_step: f64, asks: &Cell<u64>) -> bool {
         if !inner.contains(p) {
             return false;
         }
@@ -1033,6 +1040,7 @@ impl World {
             let (a, b) = (st.near_starts[i] as usize, st.near_starts[i + 1] as usize);
             return !st.near[a..b].iter().any(|&j| blocks(j));
         }
+        asks.set(asks.get() + 1);
         let mut free = true;
         st.grid.for_each_near(p, 2.0 * r + max_step, |j| free &= !blocks(j));
         free

@@ -846,8 +846,9 @@ fn every_move_the_physics_tries_is_judged_as_a_search_of_every_body_judges_it() 
     // 100 workers and 30 fast couriers crowded into 2 x 2 m. After the lists of nearby bodies
     // are made, every body moves by up to a tick's reach (as the others may, during the
     // sub-steps); then positions around each body's start, within that reach (the list
-    // answers) and beyond it (the grid answers), are judged free or not as a search of every
-    // body and wall judges them.
+    // answers) and beyond it (the grid answers), and on the edges of the reach's square, are
+    // judged free or not as a search of every body and wall judges them. Between the rounds,
+    // real ticks of the physics never judge a position beyond a list's reach.
     let text = "[framework]\nseed = 8\n[arena]\nwidth_m = 2.0\nheight_m = 2.0\n[workers]\ncount = 100\n\
                 [couriers]\ncount = 30\nspeed_mps = 0.6\n";
     let sc = Arc::new(Scenario::from_toml(text, "crowd.toml").expect("valid"));
@@ -876,16 +877,26 @@ fn every_move_the_physics_tries_is_judged_as_a_search_of_every_body_judges_it() 
             if w.bodies[i].wheels_rad_s == [0.0, 0.0] {
                 continue; // no list: such a body is never moved
             }
-            for k in 0..40 {
-                let reach = if k < 30 { max_step } else { 3.0 * max_step };
-                let p = start + disc(&mut rng, reach);
+            let m = max_step;
+            let edges = [[m, 0.0], [-m, 0.0], [0.0, m], [0.0, -m], [m, m], [-m, m], [m, -m], [-m, -m]];
+            for k in 0..48 {
+                let p = match k {
+                    0..30 => start + disc(&mut rng, max_step),
+                    30..40 => start + disc(&mut rng, 3.0 * max_step),
+                    _ => start + Vec2::from(edges[k - 40]),
+                };
                 let by_search = inner.contains(p)
                     && w.bodies.iter().enumerate().all(|(j, o)| j == i || (o.pos - p).norm_squared() >= 4.0 * r * r);
-                assert_eq!(w.is_free(i, p, r, &inner, max_step), by_search, "round {round}, body {i}, at {p:?}");
+                let asks = Cell::new(0);
+                assert_eq!(w.is_free(i, p, r, &inner, max_step, &asks), by_search, "round {round}, body {i}, at {p:?}");
+                // The list answers for every position within the reach's square (and the grid
+                // beyond it, wherever the walls do not answer first).
                 let off = p - start;
                 if off.x.abs().max(off.y.abs()) <= max_step {
+                    assert_eq!(asks.get(), 0, "round {round}, body {i}, {off:?} from its start: the list answers");
                     listed += 1
-                } else {
+                } else if inner.contains(p) && off.x.abs().max(off.y.abs()) > max_step + NEAR_MARGIN_M {
+                    assert_eq!(asks.get(), 1, "round {round}, body {i}, {off:?} from its start: the grid answers");
                     asked += 1
                 }
                 blocked += usize::from(!by_search);
@@ -896,6 +907,7 @@ fn every_move_the_physics_tries_is_judged_as_a_search_of_every_body_judges_it() 
             b.pos = *s;
         }
         drive(&mut w, [5.0, 4.0], 1);
+        assert_eq!(w.stepper.grid_asks, 0, "round {round}: the physics judged a position beyond a list's reach");
     }
     assert!(listed > 10_000 && asked > 10_000 && blocked > 5_000, "{listed} listed, {asked} asked, {blocked} blocked");
 }
