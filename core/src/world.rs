@@ -909,7 +909,7 @@ impl World {
             self.rebuild_grid();
         }
         self.stepper.trig.resize(self.bodies.len(), (f64::NAN, 0.0, 0.0));
-        self.find_near();
+        self.find_near(max_step);
         let grid_asks = Cell::new(0);
         for _ in 0..sc.framework.physics_substeps {
             for i in 0..self.bodies.len() {
@@ -969,11 +969,16 @@ impl World {
             * sc.framework.control_period_s
     }
 
+    /// How far along each axis the lists of [`World::find_near`] reach from where a body
+    /// starts the tick: `2r + 2·max_step` and [`NEAR_MARGIN_M`] (see [`World::is_free`]).
+    fn near_reach(&self, max_step: f64) -> f64 {
+        2.0 * self.scenario.robot.radius_m + 2.0 * max_step + NEAR_MARGIN_M
+    }
+
     /// For every body that moves this tick, the bodies the grid (built where they all start the
-    /// tick) holds near where it starts: within `2r + 2·max_step` and [`NEAR_MARGIN_M`] along
-    /// each axis, cell-wise (see [`World::is_free`]).
-    fn find_near(&mut self) {
-        let reach = 2.0 * self.scenario.robot.radius_m + 2.0 * self.max_step() + NEAR_MARGIN_M;
+    /// tick) holds within [`World::near_reach`] of where it starts, cell-wise.
+    fn find_near(&mut self, max_step: f64) {
+        let reach = self.near_reach(max_step);
         let Stepper { grid, near, near_starts, near_from, .. } = &mut self.stepper;
         near.clear();
         near_starts.clear();
@@ -990,16 +995,15 @@ impl World {
 
     /// The most bodies all the lists of [`World::find_near`] hold together, so that they are
     /// given their room once (no tick allocates). A list holds the bodies of the grid's cells
-    /// that a square of half-side `reach` touches: a span of at most `2·reach` and two of the
-    /// widest cells a side. The grid holds solid bodies, which never overlap: their centres
-    /// are `2r` apart or more, so no two lie in one half-open square of side `r·√2` (its
-    /// diagonal is `2r`), and a span `L` is covered by `⌈L / side⌉ + 1` of them along each axis
-    /// (the side shortened by a thousandth for the rounding of positions). At most every body,
-    /// for each of them.
+    /// that a square of half-side [`World::near_reach`] touches: a span of at most twice that
+    /// and two of the widest cells a side. The grid holds solid bodies, which never overlap:
+    /// their centres are `2r` apart or more, so no two lie in one half-open square of side
+    /// `r·√2` (its diagonal is `2r`), and a span `L` is covered by `⌈L / side⌉ + 1` of them
+    /// along each axis (the side shortened by a thousandth for the rounding of positions). At
+    /// most every body, for each of them.
     fn near_capacity(&self) -> usize {
         let r = self.scenario.robot.radius_m;
-        let reach = 2.0 * r + 2.0 * self.max_step() + NEAR_MARGIN_M;
-        let span = 2.0 * reach + 2.0 * self.stepper.grid.widest_cell_m();
+        let span = 2.0 * self.near_reach(self.max_step()) + 2.0 * self.stepper.grid.widest_cell_m();
         let side = 0.999 * r * std::f64::consts::SQRT_2;
         let per_axis = (span / side).ceil() + 1.0;
         let n = self.bodies.len();

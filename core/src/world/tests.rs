@@ -868,7 +868,7 @@ fn every_move_the_physics_tries_is_judged_as_a_search_of_every_body_judges_it() 
             b.wheels_rad_s = if round % 4 == 3 { [0.0, 0.0] } else { [1.0, 1.0] };
         }
         w.rebuild_grid();
-        w.find_near();
+        w.find_near(max_step);
         let starts: Vec<Vec2> = w.bodies.iter().map(|b| b.pos).collect();
         for (b, s) in w.bodies.iter_mut().zip(&starts) {
             b.pos = s + disc(&mut rng, max_step);
@@ -934,7 +934,7 @@ fn the_lists_of_nearby_bodies_never_outgrow_the_room_given_to_them() {
     let room = w.stepper.near.capacity();
     assert!(room < 600 * 600, "the bound is below every body for each ({room})");
     w.rebuild_grid();
-    w.find_near();
+    w.find_near(w.max_step());
     let st = &w.stepper;
     let longest = st.near_starts.windows(2).map(|s| s[1] - s[0]).max().unwrap_or(0);
     assert_eq!(st.near.capacity(), room, "{} listed in all, {longest} the longest", st.near.len());
