@@ -92,13 +92,7 @@ enum Cmd {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("CHAPAR_LOG")
-                .unwrap_or_else(|_| "warn,zenoh::net::routing::hat::peer=error".into()),
-        )
-        .init();
+    chapar_bus::process::log_to_stderr("warn,zenoh::net::routing::hat::peer=error");
     let outcome = match cli.command {
         Cmd::Serve { name, listen, credentials, once } => {
             if let Err(e) = std::fs::metadata(&credentials) {

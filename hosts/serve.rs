@@ -199,7 +199,8 @@ impl HostRun {
                 chapar_bus::frame::PROTOCOL_VERSION
             ));
         }
-        RunEnv::new(&req.run).map_err(|e| anyhow!("run id: {e}"))?;
+        // The launcher's run id names this run here; its files on this host are under `local`'s.
+        RunEnv::check_id(&req.run).map_err(|e| anyhow!("run id: {e}"))?;
         let method: Method = req.method.parse().map_err(|e| anyhow!("method: {e}"))?;
         let mut agents = Vec::with_capacity(req.agents.len());
         for p in &req.agents {

@@ -76,10 +76,7 @@ impl From<ScenarioError> for Failure {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("CHAPAR_LOG").unwrap_or_else(|_| "warn".into()))
-        .init();
+    chapar_bus::process::log_to_stderr("warn");
     let result = match cli.command {
         Command::Validate { scenario } => validate(&scenario),
         Command::Run(args) => run::run(&args),

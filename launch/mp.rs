@@ -119,14 +119,53 @@ pub fn run_multi(launch: &Launch<'_>) -> Result<RunResult, Failure> {
 /// [`run_multi`] inside a tokio runtime the caller owns (the live viewer serves from it).
 pub async fn run_async(launch: &Launch<'_>, live: Option<Live>) -> Result<RunResult, Failure> {
     let run_id = launch.run_id.clone().unwrap_or_else(new_run_id);
-    RunEnv::new(&run_id).map_err(|e| Failure::Input(e.into()))?;
+    RunEnv::check_id(&run_id).map_err(|e| Failure::Input(e.into()))?;
     RunEnv::wipe(&run_id); // anything an earlier run with this id left behind
     let result = supervise(launch, &run_id, live).await;
     RunEnv::wipe(&run_id);
     result
 }
 
+/// Every process a run started, so that however [`run_crew`] ends (a result, an error, an
+/// early `?`) they are all killed and waited for before the run's files are removed: a child
+/// only dropped is killed but not waited for, and a world-server still running while its files
+/// are removed can outlive the removal with files of its own.
+#[derive(Default)]
+struct Crew {
+    world: Option<Child>,
+    /// The bridge to the other hosts (`--hosts`), watched apart from the agents.
+    bridge: Option<Child>,
+    agents: Vec<Child>,
+}
+
+impl Crew {
+    /// Kill whoever is still running (agents first, then the world) and wait for every one.
+    async fn stop(&mut self) {
+        let Crew { world, bridge, agents } = self;
+        for c in agents.iter_mut().chain(bridge.as_mut()).chain(world.as_mut()) {
+            if matches!(c.try_wait(), Ok(None)) {
+                let _ = c.start_kill();
+            }
+        }
+        for c in agents.iter_mut().chain(bridge.as_mut()).chain(world.as_mut()) {
+            let _ = c.wait().await;
+        }
+    }
+}
+
 async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Result<RunResult, Failure> {
+    let mut crew = Crew::default();
+    let result = run_crew(launch, run_id, live, &mut crew).await;
+    crew.stop().await;
+    result
+}
+
+async fn run_crew(
+    launch: &Launch<'_>,
+    run_id: &str,
+    live: Option<Live>,
+    crew: &mut Crew,
+) -> Result<RunResult, Failure> {
     let world_bin = sibling("world-server").map_err(Failure::Runtime)?;
     let robot_bin = sibling("robot-agent").map_err(Failure::Runtime)?;
     let station_bin = sibling("chapar-station").map_err(Failure::Runtime)?;
@@ -160,7 +199,8 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         world_cmd.args(["--live", "--pace", &pace_text(l.pace)]);
     }
     world_cmd.stdin(Stdio::piped());
-    let mut world = world_cmd.spawn().map_err(|e| Failure::Runtime(anyhow!("cannot start world-server: {e}")))?;
+    let world =
+        crew.world.insert(world_cmd.spawn().map_err(|e| Failure::Runtime(anyhow!("cannot start world-server: {e}")))?);
     let mut world_stdin = world.stdin.take();
     let stdout = world.stdout.take().ok_or_else(|| Failure::Runtime(anyhow!("world-server stdout")))?;
     let mut stdout = tokio::io::BufReader::new(stdout);
@@ -170,24 +210,16 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         tokio::time::timeout(Duration::from_secs(60), tokio::io::AsyncBufReadExt::read_line(&mut stdout, &mut first))
             .await;
     if !matches!(ready, Ok(Ok(n)) if n > 0 && FromWorld::parse(&first) == FromWorld::Ready) {
-        stop_all(&mut world, &mut []).await;
         return Err(Failure::Runtime(anyhow!("world-server did not start (said {:?})", first.trim())));
     }
     let world_pid = world.id().map(|p| p.to_string()).unwrap_or_default();
-    let mut agents: Vec<Child> = Vec::new();
     let list = launch.scenario.agent_list(launch.method);
     let place = match launch.hosts {
-        Some(path) => match check_hosts(path, launch.scenario, launch.method) {
-            Ok(place) => place,
-            Err(e) => {
-                stop_all(&mut world, &mut []).await;
-                return Err(e);
-            }
-        },
+        Some(path) => check_hosts(path, launch.scenario, launch.method)?,
         None => vec![None; list.len()],
     };
     // The agents of other hosts: the bridge starts them there and stands in for them here.
-    let mut bridge = match launch.hosts {
+    crew.bridge = match launch.hosts {
         Some(path) => {
             let bin = sibling("chapar-host").map_err(Failure::Runtime)?;
             let mut c = command(&bin);
@@ -248,7 +280,7 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
             let line = format!("{}\n", ToWorld::Pid { node: chapar_bus::link::node_name(a), pid: pid as i32 });
             let _ = tokio::io::AsyncWriteExt::write_all(stdin, line.as_bytes()).await;
         }
-        agents.push(child);
+        crew.agents.push(child);
     }
     let hub = live.as_ref().map(|l| std::sync::Arc::clone(&l.hub));
     if let Some(mut l) = live {
@@ -280,6 +312,7 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         }
         result
     });
+    let (bridge, agents) = (&mut crew.bridge, &mut crew.agents);
     let bridge_failed = async {
         match bridge.as_mut() {
             Some(b) => match b.wait().await {
@@ -291,28 +324,22 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
     };
     let status = tokio::select! {
         s = world.wait() => s.map_err(|e| Failure::Runtime(anyhow!("waiting for world-server: {e}")))?,
-        _ = tokio::signal::ctrl_c() => {
-            agents.extend(bridge.take());
-            stop_all(&mut world, &mut agents).await;
-            return Err(Failure::Runtime(anyhow!("interrupted")));
-        }
+        // The caller stops everyone (`supervise`).
+        _ = tokio::signal::ctrl_c() => return Err(Failure::Runtime(anyhow!("interrupted"))),
         b = bridge_failed => {
-            agents.extend(bridge.take());
-            stop_all(&mut world, &mut agents).await;
             return Err(Failure::Runtime(anyhow!("the bridge to the other hosts failed ({b:?}; its error is above)")));
         }
     };
-    agents.extend(bridge.take());
     // The world has finished: agents leave on their own once they have seen the last frame.
     let grace = tokio::time::sleep(EXIT_GRACE);
     tokio::pin!(grace);
-    for a in &mut agents {
+    for a in agents.iter_mut().chain(bridge.as_mut()) {
         tokio::select! {
             _ = a.wait() => {}
             _ = &mut grace => break,
         }
     }
-    stop_all(&mut world, &mut agents).await;
+    crew.stop().await;
     let out = reader.await.unwrap_or_default();
     if status.code() == Some(2) {
         return Err(Failure::Input(anyhow!("world-server refused the run (its error is above)")));
@@ -327,16 +354,4 @@ async fn supervise(launch: &Launch<'_>, run_id: &str, live: Option<Live>) -> Res
         result.mode = result.mode.replacen("multi-process", "multi-host", 1);
     }
     Ok(result)
-}
-
-async fn stop_all(world: &mut Child, agents: &mut [Child]) {
-    for c in agents.iter_mut().chain(std::iter::once(&mut *world)) {
-        if matches!(c.try_wait(), Ok(None)) {
-            let _ = c.start_kill();
-        }
-    }
-    for c in agents.iter_mut() {
-        let _ = c.wait().await;
-    }
-    let _ = world.wait().await;
 }

@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 use clap::Parser;
 
 use chapar_bus::frame::BYE_TICK;
+use chapar_bus::process::say;
 use chapar_bus::{RunEnv, WorldLink};
 use chapar_core::Scenario;
 use chapar_core::metrics::{Perf, RunResult};
@@ -72,10 +73,7 @@ struct Args {
 fn main() -> ExitCode {
     let process_start = Instant::now();
     let args = Args::parse();
-    tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("CHAPAR_LOG").unwrap_or_else(|_| "warn".into()))
-        .init();
+    chapar_bus::process::log_to_stderr("warn");
     // No PR_SET_PDEATHSIG here: if `chapar` dies, the world notices (`parent_gone`), lets the
     // agents die with it, and removes the run's files before it exits.
     if chapar_bus::process::parent_gone() {
@@ -118,34 +116,45 @@ fn main() -> ExitCode {
     };
     let outcome = serve(Arc::new(sc), args.method, env, &opts);
     if chapar_bus::process::parent_gone() {
-        // Orphaned: nobody else will clean up. Wait for the agents (they die with chapar).
-        let start = Instant::now();
-        while RunEnv::alive_nodes(&args.run) > 0 && start.elapsed() < Duration::from_secs(2) {
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        RunEnv::wipe(&args.run);
-        eprintln!("world-server: chapar is gone; the run was stopped and its files removed");
-        return ExitCode::from(1);
+        return orphaned(&args.run);
     }
     match outcome {
         Ok(result) => match serde_json::to_string(&result) {
             Ok(line) => {
-                println!("{line}");
+                use std::io::Write;
+                let mut out = std::io::stdout().lock();
+                if writeln!(out, "{line}").and_then(|()| out.flush()).is_err() {
+                    // Nobody reads the result: chapar went as the run ended.
+                    drop(out);
+                    return if chapar_bus::process::parent_gone() { orphaned(&args.run) } else { ExitCode::from(1) };
+                }
                 ExitCode::SUCCESS
             }
             Err(e) => {
-                eprintln!("world-server: error: {e}");
+                say(format_args!("world-server: error: {e}"));
                 ExitCode::from(1)
             }
         },
         Err(e) => {
-            eprintln!("world-server: error: {e}");
+            say(format_args!("world-server: error: {e}"));
             // An agent of another protocol version is bad input, not a failure of the run.
             let refused =
                 matches!(e.downcast_ref::<chapar_bus::BusError>(), Some(chapar_bus::BusError::Protocol { .. }));
             ExitCode::from(if refused { 2 } else { 1 })
         }
     }
+}
+
+/// Orphaned (`chapar` is gone): nobody else will clean up. Wait a little for the agents (they
+/// die with chapar), remove the run's files, and say so if anyone still listens.
+fn orphaned(run: &str) -> ExitCode {
+    let start = Instant::now();
+    while RunEnv::alive_nodes(run) > 0 && start.elapsed() < Duration::from_secs(2) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    RunEnv::wipe(run);
+    say(format_args!("world-server: chapar is gone; the run was stopped and its files removed"));
+    ExitCode::from(1)
 }
 
 struct Opts {

@@ -91,13 +91,17 @@ pub struct RunEnv {
 }
 
 impl RunEnv {
-    pub fn new(run_id: &str) -> Result<Self, BusError> {
+    /// Is `run_id` a run id (1 to 24 lowercase letters and digits)? Touches nothing on disk.
+    pub fn check_id(run_id: &str) -> Result<(), BusError> {
         let ok = !run_id.is_empty()
             && run_id.len() <= 24
             && run_id.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit());
-        if !ok {
-            return Err(BusError::RunId(run_id.into()));
-        }
+        if ok { Ok(()) } else { Err(BusError::RunId(run_id.into())) }
+    }
+
+    /// The run's environment, its root directory created if it is not there.
+    pub fn new(run_id: &str) -> Result<Self, BusError> {
+        Self::check_id(run_id)?;
         // iceoryx2's own log: warnings and errors only, unless IOX2_LOG_LEVEL says otherwise.
         set_log_level_from_env_or(LogLevel::Warn);
         let root = Self::root_of(run_id);
@@ -193,7 +197,11 @@ impl RunEnv {
     }
 
     /// How many nodes of the run `run_id` are alive (any process still attached to it).
+    /// Creates nothing: a run whose root is gone has none.
     pub fn alive_nodes(run_id: &str) -> usize {
+        if Self::check_id(run_id).is_err() || !Self::root_of(run_id).is_dir() {
+            return 0;
+        }
         match RunEnv::new(run_id) {
             Ok(env) => env.node_states().0.len(),
             Err(_) => 0,

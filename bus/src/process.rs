@@ -59,3 +59,22 @@ pub fn sibling(name: &str) -> Result<std::path::PathBuf, String> {
     }
     Ok(path)
 }
+
+/// Log to stderr, at the levels `CHAPAR_LOG` asks for (else `default`), and never fail for it:
+/// a process of a run can outlive the reader of its stderr (a killed `chapar`, a test that has
+/// dropped the pipe), and `tracing-subscriber` reports a failed write by `eprintln!`, which
+/// panics on a broken pipe. A world-server that panicked there unwound past the removal of the
+/// run's files. Internal errors are not reported: the write is dropped.
+pub fn log_to_stderr(default: &str) {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("CHAPAR_LOG").unwrap_or_else(|_| default.into()))
+        .log_internal_errors(false)
+        .init();
+}
+
+/// A line on stderr that is dropped if stderr is gone (where `eprintln!` would panic).
+pub fn say(line: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{line}");
+}

@@ -558,6 +558,10 @@ impl Scenario {
                 let reason = format!("no such program: {}", p.display());
                 return Err(ScenarioError { file: file.to_string(), field: field.into(), reason });
             }
+            if !is_executable(p) {
+                let reason = format!("{} is not executable (chmod +x it)", p.display());
+                return Err(ScenarioError { file: file.to_string(), field: field.into(), reason });
+            }
         }
         Ok(())
     }
@@ -756,6 +760,12 @@ impl Scenario {
 pub fn capacity_of_area(area_m2: f64) -> u16 {
     let c = (area_m2 / 0.03).round();
     if c.is_finite() { c.clamp(1.0, 1000.0) as u16 } else { 1 }
+}
+
+/// May someone run the file at `p` (any of its execute bits set)?
+fn is_executable(p: &std::path::Path) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(p).is_ok_and(|m| m.permissions().mode() & 0o111 != 0)
 }
 
 fn line_col(text: &str, offset: usize) -> (usize, usize) {

@@ -226,6 +226,10 @@ fn hooks_are_checked_like_any_flag() {
     }
 }
 
+/// `chapar` killed mid-run: its agents die with it, and the world-server, left alone, stops the
+/// run and removes its files. The stderr the processes share is a pipe nobody reads any more
+/// (as when a test or a shell that started chapar has gone): the world's warnings about the
+/// agents that died fail to write, and must not stop it before it has cleaned up.
 #[test]
 fn killing_chapar_leaves_no_process_and_no_file() {
     let _serial = serial();
@@ -235,9 +239,10 @@ fn killing_chapar_leaves_no_process_and_no_file() {
         .arg(repo("scenarios/paper/exp2-3g3b.toml"))
         .args(["--method", "centralized", "--ticks", "100000", "--run-id", &run])
         .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(Stdio::piped())
         .spawn()
         .expect("chapar starts");
+    drop(child.stderr.take()); // the pipe's only reader: writes to it fail from now on
     let agents = || {
         processes_with(&run)
             .into_iter()

@@ -72,6 +72,32 @@ fn a_controller_that_does_not_exist_or_a_run_in_process_is_refused_with_exit_2()
     assert!(stderr(&o).contains("drop --in-process"), "{}", stderr(&o));
 }
 
+/// A controller that is not executable is refused by the scenario's check (file, field, reason);
+/// one that is executable but not a program gets as far as the run: the world is up when the
+/// first worker fails to start, and the run ends with exit 2, its world-server stopped and
+/// waited for and its files removed by the time `chapar` exits (not some time after).
+#[test]
+fn a_controller_that_cannot_be_started_ends_the_run_with_exit_2_and_leaves_nothing() {
+    use std::os::unix::fs::PermissionsExt;
+    let _serial = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let program = dir.path().join("not-a-program");
+    std::fs::write(&program, [0u8, 1, 2, 3]).expect("write");
+    std::fs::set_permissions(&program, std::fs::Permissions::from_mode(0o644)).expect("chmod");
+    let sc = scenario_with(dir.path(), "not-a-program");
+    let o = output(chapar().arg("validate").arg(&sc));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("workers.controller") && stderr(&o).contains("not executable"), "{}", stderr(&o));
+
+    std::fs::set_permissions(&program, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+    let run = crate::util::run_id("noexec");
+    let o = output(chapar().arg("run").arg(&sc).args(["--ticks", "50", "--run-id", &run]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cannot start worker:1's controller"), "{}", stderr(&o));
+    assert_eq!(crate::util::leftovers(&run), Vec::<std::path::PathBuf>::new(), "files left at exit");
+    assert_eq!(crate::util::processes_with(&run), Vec::new(), "processes left at exit");
+}
+
 #[test]
 fn an_agent_of_another_protocol_version_is_refused_not_misread() {
     let _serial = serial();
