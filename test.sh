@@ -16,4 +16,18 @@ if [ ! -x target/pyenv/bin/python ] && command -v python3 >/dev/null 2>&1; then
   python3 -m venv target/pyenv && target/pyenv/bin/pip install -q iceoryx2==0.10.0 \
     || { echo "test.sh: no Python virtual environment; the Python agent test will be skipped" >&2; rm -rf target/pyenv; }
 fi
-exec cargo nextest run --workspace "$@"
+# Every run removes its files (docs/design.md): anything new under /dev/shm of chapar's after the
+# suite is a run's leftover, and fails it (tests name most of their runs and check them
+# themselves; this catches the runs they do not name). A chapar run of your own going on at the
+# same time would show up here too.
+shm() { ls /dev/shm 2>/dev/null | grep -E '^(chapar-|chp)' | sort || true; }
+before=$(shm)
+status=0
+cargo nextest run --workspace "$@" || status=$?
+left=$(comm -13 <(echo "$before") <(shm))
+if [ -n "$left" ]; then
+  echo "test.sh: the suite left these in /dev/shm (a run's files outlived it):" >&2
+  echo "$left" >&2
+  status=1
+fi
+exit $status
