@@ -585,6 +585,12 @@ fn a_controller_is_resolved_beside_the_scenario_and_must_exist() {
     let file = dir.join("s.toml");
     std::fs::write(dir.join("agent"), "#!/bin/sh\n").expect("agent");
     std::fs::write(&file, text("agent")).expect("write");
+    // A file nobody may run is refused with its field; made executable, it loads.
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(dir.join("agent"), std::fs::Permissions::from_mode(0o644)).expect("chmod");
+    let e = Scenario::load(&file).expect_err("not executable");
+    assert!(e.field == "workers.controller" && e.reason.contains("not executable"), "{e}");
+    std::fs::set_permissions(dir.join("agent"), std::fs::Permissions::from_mode(0o755)).expect("chmod");
     let sc = Scenario::load(&file).expect("loads");
     assert_eq!(sc.workers.controller.as_deref(), Some(dir.join("agent").as_path()), "relative to the file");
     assert_eq!(sc.couriers.controller, None, "ours by default");
