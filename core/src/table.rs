@@ -138,6 +138,9 @@ pub struct Table {
     /// Where the rows' spots are, for [`Table::find`]; a function of `rows`, never serialized.
     #[serde(skip)]
     places: Places,
+    /// The rows by their exact centres, for [`Table::find`]; a function of `rows` too.
+    #[serde(skip)]
+    exact: Exact,
     /// How many times the rows have changed (or may have): the same count means the same rows,
     /// so that a sender whose table has not changed since its last flood need not encode it
     /// again. Never serialized (a table read back starts a count of its own).
@@ -279,6 +282,101 @@ impl Places {
     }
 }
 
+/// The rows filed by their centres bit for bit, and for each row where [`Table::search`] finds its
+/// own centre, so that looking for a centre that is exactly a row's takes one look instead of a
+/// search.
+///
+/// [`Table::find`] is a function of the rows and the point asked for; every row's centre is a
+/// point, and a point that is bit for bit a row's centre has that row's answer. Centres travel
+/// as they are (a merge copies a received row's), so nearly every row received has the centre of
+/// a row of ours: at a thousand workers the search was two fifths of an in-process tick, most of
+/// it waiting for the rows it compared to come from memory, four of them a search. Each row's
+/// answer (`first`) depends on the centres of the rows before it only: it is set when the row is
+/// appended, and every answer is worked out again when a merge moves a row's centre (which the
+/// runs measured never do: estimates of a spot travel as the discoverer's).
+#[derive(Debug, Clone, Default)]
+struct Exact {
+    /// Open addressing by [`exact_key`], a power of two long (empty until the first row), each
+    /// slot [`NONE`] or a row; rows whose centre is not a number are not filed (no point is
+    /// within reach of them).
+    slots: Vec<u16>,
+    /// For each row, the search's answer for its colour and centre (itself, or a row before it
+    /// whose estimate is near enough); [`NONE`] for a row that is not filed.
+    first: Vec<u16>,
+}
+
+/// The exact key of a centre of `color`: the bits of its coordinates as `f32` (what a row
+/// holds), `None` for a point that is not exactly a pair of `f32`s or is not a number.
+fn exact_key(color: Color, center: [f64; 2]) -> Option<(u32, u32, u8)> {
+    let (x, y) = (center[0] as f32, center[1] as f32);
+    let exact = f64::from(x).to_bits() == center[0].to_bits() && f64::from(y).to_bits() == center[1].to_bits();
+    (exact && x.is_finite() && y.is_finite()).then(|| (x.to_bits(), y.to_bits(), color.code()))
+}
+
+impl Exact {
+    fn slot_of(key: (u32, u32, u8), len: usize) -> usize {
+        let h = (u64::from(key.0) << 32 | u64::from(key.1)) ^ u64::from(key.2);
+        (h.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> (64 - len.trailing_zeros())) as usize
+    }
+
+    /// The row with exactly the centre `key`, if one is filed.
+    fn get(&self, rows: &[Row], key: (u32, u32, u8)) -> Option<usize> {
+        let len = self.slots.len();
+        if len == 0 {
+            return None;
+        }
+        let mut k = Self::slot_of(key, len);
+        loop {
+            let i = self.slots[k];
+            if i == NONE {
+                return None;
+            }
+            let r = &rows[usize::from(i)];
+            if (r.x_m.to_bits(), r.y_m.to_bits(), r.color.code()) == key {
+                return Some(usize::from(i));
+            }
+            k = (k + 1) & (len - 1);
+        }
+    }
+
+    /// File row `i` (if its centre is a number and no row has it yet).
+    fn file(&mut self, rows: &[Row], i: usize) {
+        let r = &rows[i];
+        if !(r.x_m.is_finite() && r.y_m.is_finite()) {
+            return;
+        }
+        let key = (r.x_m.to_bits(), r.y_m.to_bits(), r.color.code());
+        let len = self.slots.len();
+        let mut k = Self::slot_of(key, len);
+        while self.slots[k] != NONE {
+            if self.get_at(rows, k) == Some(key) {
+                return;
+            }
+            k = (k + 1) & (len - 1);
+        }
+        self.slots[k] = i as u16;
+    }
+
+    fn get_at(&self, rows: &[Row], k: usize) -> Option<(u32, u32, u8)> {
+        let r = rows.get(usize::from(self.slots[k]))?;
+        Some((r.x_m.to_bits(), r.y_m.to_bits(), r.color.code()))
+    }
+
+    /// Slots for `rows` rows at most half full.
+    fn slots_for(rows: usize) -> usize {
+        (2 * rows).next_power_of_two().max(16)
+    }
+
+    fn reserve(&mut self, rows: usize) {
+        self.first.reserve(rows);
+        let want = Self::slots_for(rows);
+        if self.slots.len() < want {
+            // Before any row is filed (a table reserves when it is made), or else refiled below.
+            self.slots = vec![NONE; want];
+        }
+    }
+}
+
 /// What a merge changed.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct MergeOutcome {
@@ -302,6 +400,30 @@ impl Table {
         let more = rows.min(MAX_ROWS).saturating_sub(self.rows.len());
         self.rows.reserve(more);
         self.places.reserve(more);
+        let filed = !self.exact.slots.is_empty();
+        self.exact.reserve(rows.min(MAX_ROWS));
+        if filed {
+            self.refile();
+        }
+    }
+
+    /// File every row again by its exact centre and work out each one's answer afresh.
+    fn refile(&mut self) {
+        self.exact.slots.fill(NONE);
+        self.exact.first.clear();
+        for i in 0..self.rows.len() {
+            self.exact.first.push(NONE);
+            self.note(i);
+        }
+    }
+
+    /// Row `i` (filed by place) is new, or its centre is: its answer and its slot by centre.
+    fn note(&mut self, i: usize) {
+        let r = self.rows[i];
+        if r.x_m.is_finite() && r.y_m.is_finite() {
+            self.exact.first[i] = self.search(r.color, r.center()).0.map_or(NONE, |f| f as u16);
+            self.exact.file(&self.rows, i);
+        }
     }
 
     /// Append a row (the caller keeps to [`MAX_ROWS`]).
@@ -309,6 +431,13 @@ impl Table {
         self.places.push(self.rows.len(), &row);
         self.rows.push(row);
         self.edits += 1;
+        if Exact::slots_for(self.rows.len()) > self.exact.slots.len() {
+            self.exact.slots = vec![NONE; Exact::slots_for(self.rows.len())];
+            self.refile();
+        } else {
+            self.exact.first.push(NONE);
+            self.note(self.rows.len() - 1);
+        }
     }
 
     /// Changes to the rows so far: the rows are the same as long as this is (see `edits`).
@@ -343,6 +472,11 @@ impl Table {
     /// [`Row::same_spot`] holds, looked for in the three buckets that can hold it (see
     /// [`Places`]).
     pub fn find(&self, color: Color, center: [f64; 2]) -> Option<usize> {
+        if let Some(c) = exact_key(color, center).and_then(|key| self.exact.get(&self.rows, key)) {
+            let first = usize::from(self.exact.first[c]);
+            debug_assert_eq!(Some(first), self.search(color, center).0, "the answer kept for row {c}");
+            return Some(first);
+        }
         self.search(color, center).0
     }
 
@@ -435,8 +569,13 @@ impl Table {
                         && let Some(mine) = self.edit(i)
                     {
                         let hops = mine.hops.min(r.hops.saturating_add(1));
+                        let moves = (mine.x_m.to_bits(), mine.y_m.to_bits()) != (r.x_m.to_bits(), r.y_m.to_bits());
                         *mine = Row { hops, ..*r };
                         self.places.moved(i, r);
+                        if moves {
+                            // Any row's answer may be another now (see `Exact`).
+                            self.refile();
+                        }
                         out.replaced += 1;
                     }
                 }
@@ -1097,10 +1236,14 @@ mod tests {
     /// just beyond, and (after replacements move centres) two rows matching one point.
     fn crowded_row() -> impl proptest::strategy::Strategy<Value = Row> {
         use proptest::prelude::*;
+        // And the centres a search of exact centres must tell apart from the numbers they equal
+        // or never match: -0 beside 0, and not a number.
         let coordinate = prop_oneof![
-            0.0f32..0.6,
-            (0u8..5).prop_map(|k| (f64::from(k) * MATCH_RADIUS_M) as f32),
-            (0u8..5).prop_map(|k| f64::from(k) * MATCH_RADIUS_M).prop_map(|v| (v as f32).next_up()),
+            8 => 0.0f32..0.6,
+            4 => (0u8..5).prop_map(|k| (f64::from(k) * MATCH_RADIUS_M) as f32),
+            4 => (0u8..5).prop_map(|k| f64::from(k) * MATCH_RADIUS_M).prop_map(|v| (v as f32).next_up()),
+            1 => Just(-0.0f32),
+            1 => Just(f32::NAN),
         ];
         // Strips a whole round of buckets apart share their buckets; some rows are there, and
         // some left of zero.
@@ -1159,6 +1302,76 @@ mod tests {
         assert_eq!(t.find(Color::Green, [f64::INFINITY, 0.0]), None);
     }
 
+    /// Every row with a centre that is a number is found by that centre bit for bit, in one
+    /// look, with the answer the search gives for it, through appends, moves, growth and a
+    /// serde round trip; other points (near a centre, -0 for 0, not numbers) are left to the
+    /// search.
+    #[test]
+    fn every_centre_is_found_bit_for_bit_with_the_searchs_answer() {
+        let check = |t: &Table| {
+            let mut filed = 0;
+            for (i, r) in t.rows().iter().enumerate() {
+                let key = exact_key(r.color, r.center());
+                if !(r.x_m.is_finite() && r.y_m.is_finite()) {
+                    assert_eq!(key, None, "row {i}");
+                    continue;
+                }
+                filed += 1;
+                let c = t.exact.get(&t.rows, key.expect("a key")).expect("filed");
+                assert_eq!(exact_key(t.rows[c].color, t.rows[c].center()), key, "row {i} found as row {c}");
+                assert_eq!(Some(usize::from(t.exact.first[c])), t.search(r.color, r.center()).0, "row {i}");
+                assert_eq!(Some(usize::from(t.exact.first[i])), t.search(r.color, r.center()).0, "row {i}");
+                let near = [f64::from(r.x_m.next_up()), f64::from(r.y_m)];
+                assert_eq!(exact_key(r.color, near).and_then(|k| t.exact.get(&t.rows, k)), None, "near row {i}");
+            }
+            assert!(t.exact.slots.len() >= 2 * filed, "half full at most");
+            filed
+        };
+        let mut t = Table::new();
+        // Rows a little more than the radius apart along x: a row's centre moved onto another's
+        // spot makes the earlier row the answer for the later one's centre.
+        for k in 0..30u32 {
+            t.discover(row(Color::Green, 0.2 * f64::from(k), 0.5, 1));
+        }
+        t.discover(row(Color::Black, 0.2, 0.5, 1));
+        t.discover(row(Color::Green, f64::NAN, 0.5, 1));
+        t.discover(row(Color::Green, -0.0, 1.5, 1));
+        assert_eq!(check(&t), 32, "grown from 16 slots to 64");
+        assert_eq!(t.find(Color::Green, [0.0, 1.5]), Some(32), "0 is -0 to the search");
+        assert_eq!(exact_key(Color::Green, [0.0, 1.5]).and_then(|k| t.exact.get(&t.rows, k)), None);
+        assert_eq!(exact_key(Color::Green, [0.1, 0.5]), None, "0.1 is not an f32");
+        // Row 5 walks round row 4 to just above row 3, then row 3 moves up to it: two rows of
+        // one spot, and the answer for row 5's centre is row 3.
+        let mut time = 1;
+        let mut walk = |t: &mut Table, i: usize, x: f32, y: f32| {
+            time += 1;
+            let r = Row { x_m: x, y_m: y, time, ..t.rows()[i] };
+            assert_eq!(t.merge(&[r]).replaced, 1);
+            assert_eq!((t.rows()[i].x_m, t.rows()[i].y_m), (x, y), "row {i} moved");
+            check(t);
+        };
+        for (x, y) in [(1.0, 0.64), (0.87, 0.64), (0.74, 0.64), (0.62, 0.68)] {
+            walk(&mut t, 5, x, y);
+        }
+        assert_eq!(t.find(Color::Green, t.rows()[5].center()), Some(5));
+        walk(&mut t, 3, 0.6, 0.6);
+        assert_eq!(t.find(Color::Green, t.rows()[5].center()), Some(3), "the first row that matches");
+        assert_eq!(t.exact.first[5], 3);
+        let config = bincode::config::standard();
+        let bytes = bincode::serde::encode_to_vec(&t, config).expect("serializes");
+        let (back, _): (Table, usize) = bincode::serde::decode_from_slice(&bytes, config).expect("deserializes");
+        check(&back);
+        let mut reserved = Table::new();
+        reserved.reserve(100);
+        assert_eq!(reserved.exact.slots.len(), 256);
+        reserved.merge(t.rows());
+        check(&reserved);
+        assert_eq!(reserved.exact.slots.len(), 256, "room reserved: filed in place");
+        reserved.reserve(200);
+        check(&reserved);
+        assert_eq!(reserved.exact.slots.len(), 512, "more room: filed again");
+    }
+
     #[test]
     fn a_strip_is_the_floor_of_x_over_its_width() {
         for x in [0.0, -0.0, 0.1, 0.3, 0.299_999, -0.1, -0.3, -0.300_001, 29.9, -1e8, 1e30, -1e30] {
@@ -1201,9 +1414,15 @@ mod tests {
             queries in proptest::collection::vec(crowded_row(), 0..16),
         ) {
             let (mut t, mut reference) = (Table::new(), Vec::new());
+            // Bit for bit (a row whose centre is not a number is not equal to itself).
+            let bytes = |rows: &[Row]| {
+                let mut out = Vec::new();
+                encode_rows(rows, None, &mut out);
+                out
+            };
             for received in &tables {
                 proptest::prop_assert_eq!(t.merge(received), merge_by_scan(&mut reference, received));
-                proptest::prop_assert_eq!(t.rows(), &reference[..]);
+                proptest::prop_assert_eq!(bytes(t.rows()), bytes(&reference));
             }
             for q in queries.iter().chain(&reference) {
                 proptest::prop_assert_eq!(t.find(q.color, q.center()), find_by_scan(&reference, q.color, q.center()));
