@@ -296,14 +296,16 @@ impl Places {
 /// runs measured never do: estimates of a spot travel as the discoverer's).
 #[derive(Debug, Clone, Default)]
 struct Exact {
-    /// Open addressing by [`exact_key`], a power of two long (empty until the first row), each
-    /// slot [`NONE`] or a row; rows whose centre is not a number are not filed (no point is
-    /// within reach of them).
-    slots: Vec<u16>,
-    /// For each row, the search's answer for its colour and centre (itself, or a row before it
-    /// whose estimate is near enough); [`NONE`] for a row that is not filed.
-    first: Vec<u16>,
+    /// Open addressing by [`exact_key`], a power of two long (empty until the first row) and at
+    /// most half full: each slot [`EMPTY`] or a filed centre's tag (32 bits of its hash, so
+    /// that a slot of another centre is passed over without reading its row), the search's
+    /// answer for it and its row (16 bits each). The first row with a centre is filed; rows
+    /// whose centre is not a number are not (no point is within reach of them).
+    slots: Vec<u64>,
 }
+
+/// An empty slot of [`Exact`].
+const EMPTY: u64 = u64::MAX;
 
 /// The exact key of a centre of `color`: the bits of its coordinates as `f32` (what a row
 /// holds), `None` for a point that is not exactly a pair of `f32`s or is not a number.
@@ -313,53 +315,49 @@ fn exact_key(color: Color, center: [f64; 2]) -> Option<(u32, u32, u8)> {
     (exact && x.is_finite() && y.is_finite()).then(|| (x.to_bits(), y.to_bits(), color.code()))
 }
 
+fn key_of(r: &Row) -> (u32, u32, u8) {
+    (r.x_m.to_bits(), r.y_m.to_bits(), r.color.code())
+}
+
 impl Exact {
-    fn slot_of(key: (u32, u32, u8), len: usize) -> usize {
-        let h = (u64::from(key.0) << 32 | u64::from(key.1)) ^ u64::from(key.2);
-        (h.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> (64 - len.trailing_zeros())) as usize
+    /// Where the probe for `key` starts among `len` slots, and its tag.
+    fn place(key: (u32, u32, u8), len: usize) -> (usize, u64) {
+        let h = ((u64::from(key.0) << 32 | u64::from(key.1)) ^ u64::from(key.2)).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        ((h >> (64 - len.trailing_zeros())) as usize, h & 0xffff_ffff)
     }
 
-    /// The row with exactly the centre `key`, if one is filed.
+    /// The search's answer for the centre `key`, if a row with exactly that centre is filed.
     fn get(&self, rows: &[Row], key: (u32, u32, u8)) -> Option<usize> {
         let len = self.slots.len();
         if len == 0 {
             return None;
         }
-        let mut k = Self::slot_of(key, len);
+        let (mut k, tag) = Self::place(key, len);
         loop {
-            let i = self.slots[k];
-            if i == NONE {
+            let slot = self.slots[k];
+            if slot == EMPTY {
                 return None;
             }
-            let r = &rows[usize::from(i)];
-            if (r.x_m.to_bits(), r.y_m.to_bits(), r.color.code()) == key {
-                return Some(usize::from(i));
+            if slot >> 32 == tag && rows.get((slot & 0xffff) as usize).is_some_and(|r| key_of(r) == key) {
+                return Some(((slot >> 16) & 0xffff) as usize);
             }
             k = (k + 1) & (len - 1);
         }
     }
 
-    /// File row `i` (if its centre is a number and no row has it yet).
-    fn file(&mut self, rows: &[Row], i: usize) {
-        let r = &rows[i];
-        if !(r.x_m.is_finite() && r.y_m.is_finite()) {
-            return;
-        }
-        let key = (r.x_m.to_bits(), r.y_m.to_bits(), r.color.code());
+    /// File row `i`, whose centre is a number and gets `answer` from the search, unless a row
+    /// with that centre is filed already.
+    fn file(&mut self, rows: &[Row], i: usize, answer: usize) {
+        let key = key_of(&rows[i]);
         let len = self.slots.len();
-        let mut k = Self::slot_of(key, len);
-        while self.slots[k] != NONE {
-            if self.get_at(rows, k) == Some(key) {
+        let (mut k, tag) = Self::place(key, len);
+        while self.slots[k] != EMPTY {
+            if rows.get((self.slots[k] & 0xffff) as usize).is_some_and(|r| key_of(r) == key) {
                 return;
             }
             k = (k + 1) & (len - 1);
         }
-        self.slots[k] = i as u16;
-    }
-
-    fn get_at(&self, rows: &[Row], k: usize) -> Option<(u32, u32, u8)> {
-        let r = rows.get(usize::from(self.slots[k]))?;
-        Some((r.x_m.to_bits(), r.y_m.to_bits(), r.color.code()))
+        self.slots[k] = tag << 32 | (answer as u64) << 16 | i as u64;
     }
 
     /// Slots for `rows` rows at most half full.
@@ -368,11 +366,10 @@ impl Exact {
     }
 
     fn reserve(&mut self, rows: usize) {
-        self.first.reserve(rows);
         let want = Self::slots_for(rows);
         if self.slots.len() < want {
-            // Before any row is filed (a table reserves when it is made), or else refiled below.
-            self.slots = vec![NONE; want];
+            // Before any row is filed (a table reserves when it is made), or else refiled after.
+            self.slots = vec![EMPTY; want];
         }
     }
 }
@@ -409,20 +406,19 @@ impl Table {
 
     /// File every row again by its exact centre and work out each one's answer afresh.
     fn refile(&mut self) {
-        self.exact.slots.fill(NONE);
-        self.exact.first.clear();
+        self.exact.slots.fill(EMPTY);
         for i in 0..self.rows.len() {
-            self.exact.first.push(NONE);
             self.note(i);
         }
     }
 
-    /// Row `i` (filed by place) is new, or its centre is: its answer and its slot by centre.
+    /// File row `i` (filed by place already) by its exact centre, with the search's answer.
     fn note(&mut self, i: usize) {
         let r = self.rows[i];
         if r.x_m.is_finite() && r.y_m.is_finite() {
-            self.exact.first[i] = self.search(r.color, r.center()).0.map_or(NONE, |f| f as u16);
-            self.exact.file(&self.rows, i);
+            // A row matches its own centre: the search finds it or a row before it.
+            let answer = self.search(r.color, r.center()).0.unwrap_or(i);
+            self.exact.file(&self.rows, i, answer);
         }
     }
 
@@ -432,10 +428,9 @@ impl Table {
         self.rows.push(row);
         self.edits += 1;
         if Exact::slots_for(self.rows.len()) > self.exact.slots.len() {
-            self.exact.slots = vec![NONE; Exact::slots_for(self.rows.len())];
+            self.exact.slots = vec![EMPTY; Exact::slots_for(self.rows.len())];
             self.refile();
         } else {
-            self.exact.first.push(NONE);
             self.note(self.rows.len() - 1);
         }
     }
@@ -472,9 +467,8 @@ impl Table {
     /// [`Row::same_spot`] holds, looked for in the three buckets that can hold it (see
     /// [`Places`]).
     pub fn find(&self, color: Color, center: [f64; 2]) -> Option<usize> {
-        if let Some(c) = exact_key(color, center).and_then(|key| self.exact.get(&self.rows, key)) {
-            let first = usize::from(self.exact.first[c]);
-            debug_assert_eq!(Some(first), self.search(color, center).0, "the answer kept for row {c}");
+        if let Some(first) = exact_key(color, center).and_then(|key| self.exact.get(&self.rows, key)) {
+            debug_assert_eq!(Some(first), self.search(color, center).0, "the answer kept for {center:?}");
             return Some(first);
         }
         self.search(color, center).0
@@ -1317,10 +1311,9 @@ mod tests {
                     continue;
                 }
                 filed += 1;
-                let c = t.exact.get(&t.rows, key.expect("a key")).expect("filed");
-                assert_eq!(exact_key(t.rows[c].color, t.rows[c].center()), key, "row {i} found as row {c}");
-                assert_eq!(Some(usize::from(t.exact.first[c])), t.search(r.color, r.center()).0, "row {i}");
-                assert_eq!(Some(usize::from(t.exact.first[i])), t.search(r.color, r.center()).0, "row {i}");
+                let answer = t.exact.get(&t.rows, key.expect("a key"));
+                assert_eq!(answer, t.search(r.color, r.center()).0, "row {i}");
+                assert!(answer.is_some_and(|a| a <= i), "row {i}: itself or a row before it");
                 let near = [f64::from(r.x_m.next_up()), f64::from(r.y_m)];
                 assert_eq!(exact_key(r.color, near).and_then(|k| t.exact.get(&t.rows, k)), None, "near row {i}");
             }
@@ -1356,7 +1349,7 @@ mod tests {
         assert_eq!(t.find(Color::Green, t.rows()[5].center()), Some(5));
         walk(&mut t, 3, 0.6, 0.6);
         assert_eq!(t.find(Color::Green, t.rows()[5].center()), Some(3), "the first row that matches");
-        assert_eq!(t.exact.first[5], 3);
+        assert_eq!(t.exact.get(&t.rows, key_of(&t.rows()[5])), Some(3));
         let config = bincode::config::standard();
         let bytes = bincode::serde::encode_to_vec(&t, config).expect("serializes");
         let (back, _): (Table, usize) = bincode::serde::decode_from_slice(&bytes, config).expect("deserializes");
