@@ -110,6 +110,13 @@ pub struct Medium {
     candidates: Vec<u32>,
     /// The live receivers with a receive range of their own, this tick.
     wide: Vec<u32>,
+    /// The same receivers filed by place, in cells as wide as the widest receive range of the
+    /// run (`wide_reach`), so that a sender meets only those near enough to hear it: every
+    /// one of them was a candidate of every message (the chain of stations at a hundred
+    /// workers, eleven stations, made routing an eighth of an in-process tick).
+    wide_grid: Grid,
+    wide_reach: f64,
+    bounds: Rect,
     pub counters: RadioCounters,
 }
 
@@ -122,6 +129,9 @@ impl Medium {
             rng,
             candidates: Vec::new(),
             wide: Vec::new(),
+            wide_grid: Grid::new(bounds, 1.0),
+            wide_reach: 0.0,
+            bounds,
             counters: RadioCounters::default(),
         }
     }
@@ -141,6 +151,14 @@ impl Medium {
         self.wide.clear();
         self.wide
             .extend((0..nodes.len() as u32).filter(|&i| nodes[i as usize].alive && nodes[i as usize].rx_range_m > 0.0));
+        // The widest receive range of any node, live or not: the same every tick of a run, so
+        // the grid is made once.
+        let reach = nodes.iter().map(|n| n.rx_range_m).fold(0.0, f64::max);
+        if reach > 0.0 && reach != self.wide_reach {
+            self.wide_grid = Grid::new(self.bounds, reach);
+            self.wide_reach = reach;
+        }
+        self.wide_grid.rebuild(self.wide.iter().map(|&i| (i, nodes[i as usize].pos)));
         for (k, offer) in offers.iter().enumerate() {
             let sender = nodes[offer.from as usize];
             if !sender.alive {
@@ -155,7 +173,10 @@ impl Medium {
             self.candidates.clear();
             let cands = &mut self.candidates;
             self.grid.for_each_near(sender.pos, offer.range_m, |i| cands.push(i));
-            self.candidates.extend_from_slice(&self.wide);
+            // Every receiver with a range of its own within the widest of them.
+            if !self.wide.is_empty() {
+                self.wide_grid.for_each_near(sender.pos, self.wide_reach, |i| cands.push(i));
+            }
             // Grid order is cell order; the loss draws must follow receiver order.
             self.candidates.sort_unstable();
             self.candidates.dedup();
@@ -266,6 +287,65 @@ mod tests {
         let wall = Rect::from_center(Vec2::new(1.0, 2.0), Vec2::new(0.2, 0.2));
         assert!(heard(&mut occluded, &nodes, &offers[..1], &[wall]).is_empty());
         assert_eq!(occluded.counters.occluded, 1);
+    }
+
+    /// Who hears whom, by comparing every pair: the reference the grids must equal.
+    fn heard_by_every_pair(nodes: &[Node], offers: &[Offer], obstacles: &[Rect]) -> Vec<(usize, u32)> {
+        let mut out = Vec::new();
+        for (k, o) in offers.iter().enumerate() {
+            let s = nodes[o.from as usize];
+            for (rx, n) in nodes.iter().enumerate() {
+                let d2 = (n.pos - s.pos).norm_squared();
+                let in_range = d2 <= o.range_m * o.range_m || d2 <= n.rx_range_m * n.rx_range_m;
+                let sight = !obstacles.iter().any(|ob| ob.blocks_segment(s.pos, n.pos));
+                if s.alive && n.alive && rx != o.from as usize && in_range && sight {
+                    out.push((k, rx as u32));
+                }
+            }
+        }
+        out
+    }
+
+    proptest::proptest! {
+        /// Senders and receivers anywhere in (and a little beyond) a 10 m arena, some receivers
+        /// with a receive range of their own from a few centimetres to the whole arena, some
+        /// dead, behind walls or not: the medium delivers exactly what comparing every pair
+        /// delivers, in the same order.
+        #[test]
+        fn deliveries_are_those_of_comparing_every_pair(
+            nodes in proptest::collection::vec(
+                (-0.5f64..10.5, -0.5f64..10.5, proptest::prop_oneof![
+                    4 => proptest::strategy::Just(0.0),
+                    2 => 0.01f64..3.0,
+                    1 => proptest::strategy::Just(15.0),
+                ], proptest::prelude::any::<u8>()),
+                1..60,
+            ),
+            offers in proptest::collection::vec((0usize..60, 0.0f64..2.5), 0..30),
+            occlusion in proptest::prelude::any::<bool>(),
+        ) {
+            let nodes: Vec<Node> = nodes
+                .iter()
+                .map(|&(x, y, rx, a)| Node { pos: Vec2::new(x, y), alive: a % 8 != 0, rx_range_m: rx })
+                .collect();
+            let mut offers: Vec<Offer> = offers
+                .iter()
+                .map(|&(from, range_m)| Offer { from: (from % nodes.len()) as u32, range_m, len: 10 })
+                .collect();
+            offers.sort_by_key(|o| o.from);
+            let walls = if occlusion { vec![Rect::from_center(Vec2::new(5.0, 5.0), Vec2::new(0.2, 6.0))] } else { vec![] };
+            let bounds = Rect { min: Vec2::zeros(), max: Vec2::new(10.0, 10.0) };
+            let mut m = Medium::new(
+                MediumConfig { occlusion, loss_probability: 0.0, max_payload_bytes: 100 },
+                bounds,
+                0.5,
+                Rng::stream(9, crate::rng::stream::RADIO, 0),
+            );
+            // Twice: the grids are refilled every tick.
+            for _ in 0..2 {
+                proptest::prop_assert_eq!(heard(&mut m, &nodes, &offers, &walls), heard_by_every_pair(&nodes, &offers, &walls));
+            }
+        }
     }
 
     #[test]
