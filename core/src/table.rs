@@ -320,26 +320,39 @@ fn key_of(r: &Row) -> (u32, u32, u8) {
 }
 
 impl Exact {
-    /// Where the probe for `key` starts among `len` slots, and its tag.
+    /// Where the probe for `key` starts among `len` slots (the top bits of a multiplicative
+    /// hash), and its tag (32 bits of a second mix: the low bits of a product depend on the low
+    /// bits of the key only, which centres on one line of spots share).
     fn place(key: (u32, u32, u8), len: usize) -> (usize, u64) {
         let h = ((u64::from(key.0) << 32 | u64::from(key.1)) ^ u64::from(key.2)).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        ((h >> (64 - len.trailing_zeros())) as usize, h & 0xffff_ffff)
+        let tag = (h ^ h >> 32).wrapping_mul(0xff51_afd7_ed55_8ccd) >> 32;
+        ((h >> (64 - len.trailing_zeros())) as usize, tag)
     }
 
     /// The search's answer for the centre `key`, if a row with exactly that centre is filed.
     fn get(&self, rows: &[Row], key: (u32, u32, u8)) -> Option<usize> {
+        self.probe(rows, key).0
+    }
+
+    /// [`Exact::get`], and how many slots and rows it read (what the hash and the tags save).
+    fn probe(&self, rows: &[Row], key: (u32, u32, u8)) -> (Option<usize>, usize, usize) {
         let len = self.slots.len();
         if len == 0 {
-            return None;
+            return (None, 0, 0);
         }
         let (mut k, tag) = Self::place(key, len);
+        let (mut slots, mut read) = (0, 0);
         loop {
             let slot = self.slots[k];
+            slots += 1;
             if slot == EMPTY {
-                return None;
+                return (None, slots, read);
             }
-            if slot >> 32 == tag && rows.get((slot & 0xffff) as usize).is_some_and(|r| key_of(r) == key) {
-                return Some(((slot >> 16) & 0xffff) as usize);
+            if slot >> 32 == tag {
+                read += 1;
+                if rows.get((slot & 0xffff) as usize).is_some_and(|r| key_of(r) == key) {
+                    return (Some(((slot >> 16) & 0xffff) as usize), slots, read);
+                }
             }
             k = (k + 1) & (len - 1);
         }
@@ -1363,6 +1376,36 @@ mod tests {
         reserved.reserve(200);
         check(&reserved);
         assert_eq!(reserved.exact.slots.len(), 512, "more room: filed again");
+    }
+
+    /// A look-up by centre reads the row of a hit only, and few slots: 200 centres of a real
+    /// arena's spots (a grid of them) in a table of 512 slots.
+    #[test]
+    fn a_centre_is_looked_up_in_about_one_slot_and_one_row() {
+        let mut t = Table::new();
+        t.reserve(MAX_ROWS);
+        for k in 0..200u32 {
+            let color = if k % 2 == 0 { Color::Green } else { Color::Black };
+            t.discover(row(color, 1.2 * f64::from(k % 15) + 0.6, 1.2 * f64::from(k / 15) + 0.6, 1));
+        }
+        assert_eq!(t.len(), 200);
+        let (mut slots, mut rows) = (0, 0);
+        for (i, r) in t.rows().iter().enumerate() {
+            let (answer, s, read) = t.exact.probe(&t.rows, key_of(r));
+            assert_eq!(answer, Some(i));
+            (slots, rows) = (slots + s, rows + read);
+        }
+        assert_eq!(rows, 200, "only the row of each hit is read");
+        assert!(slots < 2 * 200, "{slots} slots read for 200 hits");
+        // A centre that is not filed: an empty slot soon, no row read.
+        let (mut slots, mut rows) = (0, 0);
+        for k in 0..200u32 {
+            let (answer, s, read) = t.exact.probe(&t.rows, (f32::to_bits(0.3 + 0.001 * k as f32), 7, 0));
+            assert_eq!(answer, None);
+            (slots, rows) = (slots + s, rows + read);
+        }
+        assert_eq!(rows, 0, "tags tell other centres apart");
+        assert!(slots < 3 * 200, "{slots} slots read for 200 misses");
     }
 
     #[test]
