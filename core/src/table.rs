@@ -1331,6 +1331,9 @@ mod tests {
                 assert_eq!(exact_key(r.color, near).and_then(|k| t.exact.get(&t.rows, k)), None, "near row {i}");
             }
             assert!(t.exact.slots.len() >= 2 * filed, "half full at most");
+            let keys: std::collections::HashSet<_> =
+                t.rows().iter().filter_map(|r| exact_key(r.color, r.center())).collect();
+            assert_eq!(t.exact.slots.iter().filter(|&&s| s != EMPTY).count(), keys.len(), "each centre filed once");
             filed
         };
         let mut t = Table::new();
@@ -1376,6 +1379,19 @@ mod tests {
         reserved.reserve(200);
         check(&reserved);
         assert_eq!(reserved.exact.slots.len(), 512, "more room: filed again");
+        // Room reserved is room kept: filling it, or asking for it again, moves nothing.
+        let mut t = Table::new();
+        t.reserve(64);
+        let at = t.exact.slots.as_ptr();
+        // (Checked at every step: memory freed by one move could be taken again by the next.)
+        for k in 0..64u32 {
+            t.discover(row(Color::Green, 0.5 * f64::from(k % 8), 0.5 * f64::from(k / 8), 1));
+            assert_eq!(t.exact.slots.as_ptr(), at, "the slots reserved for 64 rows hold row {k}");
+            t.reserve(64);
+            assert_eq!(t.exact.slots.as_ptr(), at, "asked for again with {} rows", k + 1);
+        }
+        assert_eq!((t.len(), t.exact.slots.len()), (64, 128));
+        check(&t);
     }
 
     /// A look-up by centre reads the row of a hit only, and few slots: 200 centres of a real
@@ -1396,7 +1412,7 @@ mod tests {
             (slots, rows) = (slots + s, rows + read);
         }
         assert_eq!(rows, 200, "only the row of each hit is read");
-        assert!(slots < 2 * 200, "{slots} slots read for 200 hits");
+        assert!((200..2 * 200).contains(&slots), "{slots} slots read for 200 hits");
         // A centre that is not filed: an empty slot soon, no row read.
         let (mut slots, mut rows) = (0, 0);
         for k in 0..200u32 {
@@ -1405,7 +1421,14 @@ mod tests {
             (slots, rows) = (slots + s, rows + read);
         }
         assert_eq!(rows, 0, "tags tell other centres apart");
-        assert!(slots < 3 * 200, "{slots} slots read for 200 misses");
+        assert!((200..3 * 200).contains(&slots), "{slots} slots read for 200 misses");
+        // Rows with one centre (a table read back may hold them): the centre is filed once.
+        let twice: Vec<Row> = t.rows()[..10].iter().chain(&t.rows()[..10]).copied().collect();
+        let back = Table::from(Rows { rows: twice });
+        assert_eq!(back.exact.slots.iter().filter(|&&s| s != EMPTY).count(), 10);
+        for (i, r) in back.rows().iter().enumerate() {
+            assert_eq!(back.exact.get(&back.rows, key_of(r)), Some(i % 10), "row {i}: the first with its centre");
+        }
     }
 
     #[test]
