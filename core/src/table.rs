@@ -291,7 +291,7 @@ impl Places {
 /// as they are (a merge copies a received row's), so nearly every row received has the centre of
 /// a row of ours: at a thousand workers the search was two fifths of an in-process tick, most of
 /// it waiting for the rows it compared to come from memory, four of them a search. Each row's
-/// answer (`first`) depends on the centres of the rows before it only: it is set when the row is
+/// answer depends on the centres of the rows before it only: it is set when the row is
 /// appended, and every answer is worked out again when a merge moves a row's centre (which the
 /// runs measured never do: estimates of a spot travel as the discoverer's).
 #[derive(Debug, Clone, Default)]
@@ -336,9 +336,21 @@ impl Exact {
 
     /// [`Exact::get`], and how many slots and rows it read (what the hash and the tags save).
     fn probe(&self, rows: &[Row], key: (u32, u32, u8)) -> (Option<usize>, usize, usize) {
+        match self.seek(rows, key) {
+            Some(Seek { slot, found: true, slots, read }) => {
+                (Some(((self.slots[slot] >> 16) & 0xffff) as usize), slots, read)
+            }
+            Some(Seek { slots, read, .. }) => (None, slots, read),
+            None => (None, 0, 0),
+        }
+    }
+
+    /// Probe for `key`: the slot that holds it, or else the empty slot where it would go
+    /// (`None` before there are slots).
+    fn seek(&self, rows: &[Row], key: (u32, u32, u8)) -> Option<Seek> {
         let len = self.slots.len();
         if len == 0 {
-            return (None, 0, 0);
+            return None;
         }
         let (mut k, tag) = Self::place(key, len);
         let (mut slots, mut read) = (0, 0);
@@ -346,12 +358,12 @@ impl Exact {
             let slot = self.slots[k];
             slots += 1;
             if slot == EMPTY {
-                return (None, slots, read);
+                return Some(Seek { slot: k, found: false, slots, read });
             }
             if slot >> 32 == tag {
                 read += 1;
                 if rows.get((slot & 0xffff) as usize).is_some_and(|r| key_of(r) == key) {
-                    return (Some(((slot >> 16) & 0xffff) as usize), slots, read);
+                    return Some(Seek { slot: k, found: true, slots, read });
                 }
             }
             k = (k + 1) & (len - 1);
@@ -362,15 +374,10 @@ impl Exact {
     /// with that centre is filed already.
     fn file(&mut self, rows: &[Row], i: usize, answer: usize) {
         let key = key_of(&rows[i]);
-        let len = self.slots.len();
-        let (mut k, tag) = Self::place(key, len);
-        while self.slots[k] != EMPTY {
-            if rows.get((self.slots[k] & 0xffff) as usize).is_some_and(|r| key_of(r) == key) {
-                return;
-            }
-            k = (k + 1) & (len - 1);
+        if let Some(Seek { slot, found: false, .. }) = self.seek(rows, key) {
+            let (_, tag) = Self::place(key, self.slots.len());
+            self.slots[slot] = tag << 32 | (answer as u64) << 16 | i as u64;
         }
-        self.slots[k] = tag << 32 | (answer as u64) << 16 | i as u64;
     }
 
     /// Slots for `rows` rows at most half full.
@@ -378,13 +385,25 @@ impl Exact {
         (2 * rows).next_power_of_two().max(16)
     }
 
-    fn reserve(&mut self, rows: usize) {
+    /// Slots for `rows` rows; true when they are new (empty: every row to be filed again).
+    fn reserve(&mut self, rows: usize) -> bool {
         let want = Self::slots_for(rows);
-        if self.slots.len() < want {
-            // Before any row is filed (a table reserves when it is made), or else refiled after.
+        let grows = self.slots.len() < want;
+        if grows {
             self.slots = vec![EMPTY; want];
         }
+        grows
     }
+}
+
+/// Where [`Exact::seek`] stopped: at `slot`, holding the key sought (`found`) or empty; and how
+/// many slots and rows it read on the way.
+#[derive(Debug, Clone, Copy)]
+struct Seek {
+    slot: usize,
+    found: bool,
+    slots: usize,
+    read: usize,
 }
 
 /// What a merge changed.
@@ -410,9 +429,7 @@ impl Table {
         let more = rows.min(MAX_ROWS).saturating_sub(self.rows.len());
         self.rows.reserve(more);
         self.places.reserve(more);
-        let filed = !self.exact.slots.is_empty();
-        self.exact.reserve(rows.min(MAX_ROWS));
-        if filed {
+        if self.exact.reserve(rows.min(MAX_ROWS)) {
             self.refile();
         }
     }
@@ -440,8 +457,7 @@ impl Table {
         self.places.push(self.rows.len(), &row);
         self.rows.push(row);
         self.edits += 1;
-        if Exact::slots_for(self.rows.len()) > self.exact.slots.len() {
-            self.exact.slots = vec![EMPTY; Exact::slots_for(self.rows.len())];
+        if self.exact.reserve(self.rows.len()) {
             self.refile();
         } else {
             self.note(self.rows.len() - 1);
