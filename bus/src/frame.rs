@@ -305,7 +305,7 @@ impl<'a> FrameInbox<'a> {
         let off = get_u32(self.buf, m + 4)? as usize;
         let n = get_u32(self.buf, m + 8)? as usize;
         let bytes = off.checked_add(n).and_then(|e| self.buf.get(off..e)).ok_or(WireError::Bounds("payload"))?;
-        Ok(MsgRef { from: AgentRef { role, id }, bytes, digest: get_u64(self.buf, m + 12)? })
+        Ok(MsgRef { from: AgentRef { role, id }, bytes, digest: get_u64(self.buf, m + 12)?, decoded: None })
     }
 }
 
@@ -315,7 +315,12 @@ impl InboxSource for FrameInbox<'_> {
     }
     fn message(&self, k: usize) -> MsgRef<'_> {
         // Every entry was checked when the inbox was made; an empty message is unreachable.
-        self.entry(k).unwrap_or(MsgRef { from: AgentRef { role: Role::Worker, id: 0 }, bytes: &[], digest: 0 })
+        self.entry(k).unwrap_or(MsgRef {
+            from: AgentRef { role: Role::Worker, id: 0 },
+            bytes: &[],
+            digest: 0,
+            decoded: None,
+        })
     }
 }
 

@@ -92,6 +92,11 @@ impl Row {
         }
     }
 
+    /// Whether the centre's three coordinates are finite (as every received row's must be).
+    fn finite(&self) -> bool {
+        self.x_m.is_finite() && self.y_m.is_finite() && self.z_m.is_finite()
+    }
+
     pub fn center(&self) -> [f64; 2] {
         [f64::from(self.x_m), f64::from(self.y_m)]
     }
@@ -742,13 +747,7 @@ impl WireRow {
     fn checked(self, row: usize) -> Result<Row, WireError> {
         let bad = |reason| WireError::BadRow { row, reason };
         let color = Color::from_code(self.color).ok_or(bad("color is neither 0 nor 1"))?;
-        if !(self.x_m.is_finite() && self.y_m.is_finite() && self.z_m.is_finite()) {
-            return Err(bad("centre is not finite"));
-        }
-        if self.deployed > self.capacity.saturating_mul(4).max(64) || self.needed > self.capacity {
-            return Err(bad("deployed or needed inconsistent with capacity"));
-        }
-        Ok(Row {
+        let row = Row {
             occupied: self.occupied,
             x_m: self.x_m,
             y_m: self.y_m,
@@ -759,8 +758,21 @@ impl WireRow {
             hops: self.hops,
             time: self.time,
             color,
-        })
+        };
+        if !row.finite() {
+            return Err(bad("centre is not finite"));
+        }
+        if !plausible(row.capacity, row.deployed, row.needed) {
+            return Err(bad("deployed or needed inconsistent with capacity"));
+        }
+        Ok(row)
     }
+}
+
+/// Counts a received row may hold: no more needed than its capacity, and no more deployed than
+/// four times it or 64.
+fn plausible(capacity: u16, deployed: u16, needed: u16) -> bool {
+    deployed <= capacity.saturating_mul(4).max(64) && needed <= capacity
 }
 
 /// Decode a received table's rows; any malformed input is an error, never a panic.
@@ -780,6 +792,98 @@ pub fn decode_into(bytes: &[u8], out: &mut Vec<Row>) -> Result<Option<Claim>, Wi
         out.clear();
     }
     done
+}
+
+/// A received table decoded once for all the receivers of its message: in process every
+/// receiver of a message reads the same bytes, so the first one that needs the rows decodes
+/// them ([`decode_into`]) and the others read that. Decoding is a function of the bytes alone,
+/// so which receiver does it, on which thread, changes nothing. Each distinct table was decoded
+/// about eight times over at 100 and at 1,000 workers (once by each receiver that had not
+/// heard it), a sixth and a third of an in-process tick (`callgrind`). An agent process
+/// decodes what it hears itself, as before (`MsgRef::decoded` is `None` there).
+///
+/// Its buffer stays with it when its message is reused ([`Decoding::reset`]), with room for
+/// the largest table there is, so that a steady-state tick allocates nothing.
+pub struct Decoding {
+    done: std::sync::OnceLock<Decoded>,
+    /// The rows' buffer while nothing is decoded.
+    spare: std::sync::Mutex<Vec<Row>>,
+}
+
+/// What [`Decoding`] holds once done: the claim (`None` if the bytes do not decode, and then
+/// no rows) and the rows.
+struct Decoded {
+    claim: Option<Option<Claim>>,
+    rows: Vec<Row>,
+    /// The digest of the bytes decoded, for debug builds to check every later call's bytes.
+    #[cfg(debug_assertions)]
+    digest: u64,
+}
+
+impl Decoding {
+    /// Nothing decoded, with room for a table of [`MAX_ROWS`] rows.
+    pub fn new() -> Self {
+        Decoding { done: std::sync::OnceLock::new(), spare: std::sync::Mutex::new(Vec::with_capacity(MAX_ROWS)) }
+    }
+
+    /// The claim and rows of `bytes` (the claim `None` and no rows if they do not decode),
+    /// decoded by this call if no earlier call did. `bytes` are the message's: the same on
+    /// every call until [`Decoding::reset`].
+    pub fn get(&self, bytes: &[u8]) -> (Option<Option<Claim>>, &[Row]) {
+        let d = self.done.get_or_init(|| {
+            let mut rows = std::mem::take(&mut *self.spare.lock().unwrap_or_else(std::sync::PoisonError::into_inner));
+            let claim = decode_into(bytes, &mut rows).ok();
+            Decoded {
+                claim,
+                rows,
+                #[cfg(debug_assertions)]
+                digest: crate::radio::digest(bytes),
+            }
+        });
+        #[cfg(debug_assertions)]
+        debug_assert_eq!(d.digest, crate::radio::digest(bytes), "a decoding read with other bytes than it decoded");
+        (d.claim, &d.rows)
+    }
+
+    /// Whether some call of [`Decoding::get`] decoded the bytes.
+    pub fn is_done(&self) -> bool {
+        self.done.get().is_some()
+    }
+
+    /// Forget what was decoded (the message will carry other bytes), keeping the buffer.
+    pub fn reset(&mut self) {
+        if let Some(d) = self.done.take() {
+            let spare = self.spare.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner);
+            *spare = d.rows;
+            spare.clear();
+        }
+    }
+}
+
+impl Default for Decoding {
+    fn default() -> Self {
+        Decoding::new()
+    }
+}
+
+/// A copy starts with nothing decoded: what it holds is a function of the bytes beside it.
+impl Clone for Decoding {
+    fn clone(&self) -> Self {
+        Decoding::new()
+    }
+}
+
+/// Always equal: a decoding is a function of the bytes beside it, which are compared instead.
+impl PartialEq for Decoding {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for Decoding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Decoding").field("done", &self.is_done()).finish()
+    }
 }
 
 /// The bytes of a received table, read in bincode's standard encoding (the one
@@ -868,7 +972,64 @@ impl<'a> Wire<'a> {
         }
     }
 
-    /// A row in [`WireRow`]'s field order.
+    /// The row nearly every table is made of, read and checked as one piece: `occupied` 0 or
+    /// 1, the three floats, the four counts below 128 (a byte each), the time below 251 (a byte)
+    /// or below 65,536 (tag 251 and two bytes), the colour 0 or 1 — 19 or 21 bytes — and a row
+    /// [`WireRow::checked`] passes. Those bytes read field by field and checked are exactly this
+    /// row; anything else (a wider count or time, a bad bool or colour, a row the check refuses,
+    /// too few bytes) reads nothing and is left to [`Wire::row`] and the check, which read it or
+    /// say why not. Read a field at a time, a received row was over a hundred instructions, a
+    /// third of the decoding at a thousand workers (`callgrind`).
+    #[inline(always)]
+    fn common_row(&mut self) -> Option<Row> {
+        let b = self.bytes.first_chunk::<19>()?;
+        let counts = [b[13], b[14], b[15], b[16]];
+        if b[0] > 1 || u32::from_le_bytes(counts) & 0x8080_8080 != 0 {
+            return None;
+        }
+        let (time, color, len) = match b[17] {
+            t @ 0..=250 => (u64::from(t), b[18], 19),
+            TAG_U16 => {
+                let w = self.bytes.first_chunk::<21>()?;
+                (u64::from(u16::from_le_bytes([w[18], w[19]])), w[20], 21)
+            }
+            _ => return None,
+        };
+        let f = |k: usize| f32::from_le_bytes([b[k], b[k + 1], b[k + 2], b[k + 3]]);
+        let [capacity, deployed, needed, hops] = counts.map(u16::from);
+        let row = Row {
+            occupied: b[0] == 1,
+            x_m: f(1),
+            y_m: f(5),
+            z_m: f(9),
+            capacity,
+            deployed,
+            needed,
+            hops,
+            time,
+            color: Color::from_code(color)?,
+        };
+        if !(row.finite() && plausible(capacity, deployed, needed)) {
+            return None;
+        }
+        self.bytes = self.bytes.get(len..)?;
+        Some(row)
+    }
+
+    /// Up to `most` rows of [`Wire::common_row`]'s shape into `out`, until one is not:
+    /// how many. A loop of its own, so that the common row's few instructions are not mixed
+    /// with the other fields' paths.
+    fn common_rows(&mut self, out: &mut Vec<Row>, most: usize) -> usize {
+        let mut n = 0;
+        while n < most {
+            let Some(r) = self.common_row() else { break };
+            out.push(r);
+            n += 1;
+        }
+        n
+    }
+
+    /// A row in [`WireRow`]'s field order, a field at a time.
     #[inline(always)]
     fn row(&mut self) -> Result<WireRow, Bad> {
         Ok(WireRow {
@@ -907,8 +1068,16 @@ fn decode_rows(bytes: &[u8], out: &mut Vec<Row>) -> Result<Option<Claim>, WireEr
     if len > MAX_ROWS as u64 {
         return Err(WireError::TooManyRows(usize::try_from(len).unwrap_or(usize::MAX)));
     }
-    for row in 0..len as usize {
-        out.push(wire.row()?.checked(row)?);
+    let len = len as usize;
+    // Room for as many rows as the bytes can hold, once (a hostile length asks for no more).
+    out.reserve(len.min(wire.bytes.len() / 19));
+    let mut row = 0;
+    while row < len {
+        row += wire.common_rows(out, len - row);
+        if row < len {
+            out.push(wire.row()?.checked(row)?);
+            row += 1;
+        }
     }
     if !wire.bytes.is_empty() {
         return Err(WireError::Trailing(wire.bytes.len()));
@@ -1587,10 +1756,52 @@ mod tests {
     }
 
     #[test]
+    fn a_shared_decoding_is_decode_into_once_and_reset_keeps_its_buffer() {
+        let mut t = Table::new();
+        t.discover(row(Color::Green, 1.0, 1.0, 5));
+        t.discover(row(Color::Black, 2.0, 0.5, 70_000));
+        let mut first = Vec::new();
+        t.encode_into(&mut first, Some(Claim { row: 1, since: 9 }));
+        t.discover(row(Color::Green, 0.5, 2.5, 300));
+        let second = t.encode();
+        let bad = first[..first.len() - 1].to_vec();
+        let mut d = Decoding::new();
+        let mut buffer = None;
+        for bytes in [&first, &second, &bad, &first] {
+            assert!(!d.is_done(), "nothing decoded after a reset");
+            let mut own = Vec::new();
+            let alone = decode_into(bytes, &mut own).ok();
+            let (claim, rows) = d.get(bytes);
+            assert_eq!((claim, rows), (alone, own.as_slice()), "{bytes:02x?}");
+            assert!(d.is_done());
+            // Read again: the same rows, not decoded again.
+            assert_eq!(d.get(bytes).1.as_ptr(), rows.as_ptr());
+            assert_eq!(*buffer.get_or_insert(rows.as_ptr()), rows.as_ptr(), "one buffer throughout");
+            d.reset();
+        }
+    }
+
+    /// Debug builds catch a decoding read with bytes other than those it decoded.
+    #[cfg(debug_assertions)]
+    #[test]
+    #[should_panic(expected = "a decoding read with other bytes than it decoded")]
+    fn a_shared_decoding_read_with_other_bytes_fails_in_debug_builds() {
+        let mut t = Table::new();
+        t.discover(row(Color::Green, 1.0, 1.0, 5));
+        let d = Decoding::new();
+        d.get(&t.encode());
+        t.discover(row(Color::Green, 2.0, 1.0, 5));
+        d.get(&t.encode());
+    }
+
+    #[test]
     fn the_wire_reader_agrees_with_bincode_on_each_edge() {
         let mut t = Table::new();
         t.discover(row(Color::Green, 1.0, 1.0, 5));
         t.discover(row(Color::Black, 2.0, 0.5, 70_000));
+        // A row of each length [`Wire::row_common`] reads (the time in one byte, in three).
+        t.discover(row(Color::Black, 0.5, 2.0, 300));
+        t.discover(row(Color::Green, 0.25, 2.0, 250));
         let mut good = Vec::new();
         t.encode_into(&mut good, Some(Claim { row: 1, since: 1 << 40 }));
         agree(&good).expect("a table we encode");

@@ -16,6 +16,7 @@ use crate::geometry::{Grid, Rect, RectIndex, Vec2, ray_circle, ray_exit, wrap_an
 use crate::radio::{Medium, MediumConfig, Node, Offer, RadioCounters};
 use crate::rng::{Rng, stream};
 use crate::scenario::{AgentRef, Color, Method, Role, Scenario};
+use crate::table::Decoding;
 
 /// The fewest bodies a thread senses for at a time ([`World::sense_all_on`]; fewer than two
 /// pieces' worth are sensed on the calling thread alone).
@@ -189,19 +190,22 @@ pub struct Sensors {
     pub energy_ticks: f64,
 }
 
-/// A message in flight: who sent it (fixed by the world, never by the payload), its bytes, and
-/// their [`crate::radio::digest`] (taken by the world once, for all receivers).
+/// A message in flight: who sent it (fixed by the world, never by the payload), its bytes,
+/// their [`crate::radio::digest`] (taken by the world once, for all receivers), and the table
+/// they hold as the first receiver that needed it decoded it, for the others
+/// ([`crate::table::Decoding`]; the world resets it whenever the bytes change).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Message {
     pub from: AgentRef,
     pub bytes: Vec<u8>,
     pub digest: u64,
+    pub decoded: Decoding,
 }
 
 impl Message {
     pub fn new(from: AgentRef, bytes: Vec<u8>) -> Self {
         let digest = crate::radio::digest(&bytes);
-        Message { from, bytes, digest }
+        Message { from, bytes, digest, decoded: Decoding::new() }
     }
 }
 
@@ -221,13 +225,15 @@ impl Delivery {
 }
 
 /// A message as a controller reads it: who sent it, the bytes, wherever they live (a
-/// [`Delivery`] in process, a shared-memory frame in an agent process), and the world's
-/// [`crate::radio::digest`] of them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// [`Delivery`] in process, a shared-memory frame in an agent process), the world's
+/// [`crate::radio::digest`] of them, and in process the decoding its receivers share
+/// ([`Message::decoded`]; `None` in an agent process, which decodes what it hears itself).
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MsgRef<'a> {
     pub from: AgentRef,
     pub bytes: &'a [u8],
     pub digest: u64,
+    pub decoded: Option<&'a Decoding>,
 }
 
 /// Where an inbox's messages come from.
@@ -256,7 +262,7 @@ impl InboxSource for DeliveryInbox<'_> {
     }
     fn message(&self, k: usize) -> MsgRef<'_> {
         let m = &self.messages[self.indices[k] as usize];
-        MsgRef { from: m.from, bytes: &m.bytes, digest: m.digest }
+        MsgRef { from: m.from, bytes: &m.bytes, digest: m.digest, decoded: Some(&m.decoded) }
     }
 }
 
@@ -401,9 +407,9 @@ struct Stepper {
     offers: Vec<Offer>,
     /// Where each offer's message went in the delivery (it is written once, when first heard).
     slot_of_offer: Vec<Option<u32>>,
-    /// Byte buffers of last tick's messages, reused for this tick's: no allocation per message
-    /// once the buffers are as large as the payloads.
-    spare_bytes: Vec<Vec<u8>>,
+    /// Last tick's messages, reused for this tick's (their byte buffers and decodings): no
+    /// allocation per message once the buffers are as large as the payloads.
+    spare_messages: Vec<Message>,
 }
 
 /// The whole simulated world.
@@ -548,8 +554,13 @@ impl World {
             // One buffer per possible message of a tick, each as large as the medium lets a
             // payload be (larger ones are dropped as oversized), up to the largest table there
             // is: with the default cap they never grow.
-            spare_bytes: (0..n)
-                .map(|_| Vec::with_capacity((sc.radio.max_payload_bytes as usize).min(MESSAGE_BUFFER)))
+            spare_messages: (0..n)
+                .map(|_| Message {
+                    from: AgentRef { role: Role::Worker, id: 0 },
+                    bytes: Vec::with_capacity((sc.radio.max_payload_bytes as usize).min(MESSAGE_BUFFER)),
+                    digest: 0,
+                    decoded: Decoding::new(),
+                })
                 .collect(),
         };
         let planned = scenario
@@ -1087,7 +1098,7 @@ impl World {
     fn deliver_radio(&mut self, actions: &[Action], delivery: &mut Delivery) {
         let st = &mut self.stepper;
         let n = self.bodies.len();
-        st.spare_bytes.extend(delivery.messages.drain(..).map(|m| m.bytes));
+        st.spare_messages.append(&mut delivery.messages);
         // At most one message per agent per tick, and each heard at most once by each agent:
         // sized for that (inboxes up to a bound) once, these do not grow.
         delivery.messages.reserve(n);
@@ -1110,16 +1121,18 @@ impl World {
         }
         st.slot_of_offer.clear();
         st.slot_of_offer.resize(st.offers.len(), None);
-        let (offers, slots, spare) = (&st.offers, &mut st.slot_of_offer, &mut st.spare_bytes);
+        let (offers, slots, spare) = (&st.offers, &mut st.slot_of_offer, &mut st.spare_messages);
         self.medium.route(&st.nodes, offers, &self.scenario.obstacles, |k, rx| {
             let slot = *slots[k].get_or_insert_with(|| {
                 let from = offers[k].from as usize;
                 let payload = actions[from].message.as_deref().unwrap_or_default();
-                let mut bytes = spare.pop().unwrap_or_default();
-                bytes.clear();
-                bytes.extend_from_slice(payload);
-                let digest = crate::radio::digest(&bytes);
-                delivery.messages.push(Message { from: info[from].agent, bytes, digest });
+                let mut m = spare.pop().unwrap_or_else(|| Message::new(info[from].agent, Vec::new()));
+                m.from = info[from].agent;
+                m.bytes.clear();
+                m.bytes.extend_from_slice(payload);
+                m.digest = crate::radio::digest(&m.bytes);
+                m.decoded.reset();
+                delivery.messages.push(m);
                 (delivery.messages.len() - 1) as u32
             });
             delivery.inbox[rx as usize].push(slot);

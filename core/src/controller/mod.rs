@@ -204,16 +204,21 @@ pub fn merge_inbox(table: &mut Table, inbox: Inbox<'_>, last: &mut LastHeard, in
             last.claims.push((m.from, claim));
             continue;
         }
-        let mut rows = std::mem::take(&mut last.rows);
-        let decoded = crate::table::decode_into(m.bytes, &mut rows);
-        let out = decoded.as_ref().ok().map(|claim| {
+        // In process the receivers of a message share its decoding; an agent process decodes
+        // into its own buffer.
+        let mut own = std::mem::take(&mut last.rows);
+        let (claim, rows) = match m.decoded {
+            Some(shared) => shared.get(m.bytes),
+            None => (crate::table::decode_into(m.bytes, &mut own).ok(), own.as_slice()),
+        };
+        let out = claim.map(|claim| {
             let spot = claim
                 .and_then(|c| rows.get(usize::from(c.row)).map(|r| (r, c.since)))
                 .map(|(r, since)| SpotClaim { color: r.color, center: r.center(), since });
-            (table.merge(&rows), spot)
+            (table.merge(rows), spot)
         });
-        rows.clear();
-        last.rows = rows;
+        own.clear();
+        last.rows = own;
         match out {
             Some((out, claim)) => {
                 last.remember(m.from, m.bytes.len(), d, claim);

@@ -117,7 +117,7 @@ fn m2_finding_a_spot_is_announced_where_it_is() {
 use crate::rng::Rng;
 use crate::scenario::{AgentRef, Role};
 use crate::table::Table;
-use crate::world::{Delivery, Inbox, Message, Sensors};
+use crate::world::{Delivery, Inbox, Message, MsgRef, Sensors};
 
 fn sensors(tick: u64, pos: [f64; 2]) -> Sensors {
     Sensors { tick, proximity_m: [0.06; 8], ground: None, gps_m: pos, compass_rad: 0.0, energy_ticks: 1e9 }
@@ -1340,5 +1340,46 @@ fn m2_a_survey_backs_slowly_onto_the_edge_it_just_crossed() {
     for t in 1..4 {
         let SurveyStep::Drive(back) = survey.step(&outside(t), &drive) else { panic!("tick {t}: drives") };
         assert!(back[0] < 0.0 && back[1] < 0.0 && -back[0] < ahead[0], "tick {t}: backing slowly, {back:?}");
+    }
+}
+
+/// The messages of an agent process: the same bytes, no shared decoding.
+struct OwnDecoding<'a>(Vec<MsgRef<'a>>);
+
+impl crate::world::InboxSource for OwnDecoding<'_> {
+    fn count(&self) -> usize {
+        self.0.len()
+    }
+    fn message(&self, k: usize) -> MsgRef<'_> {
+        self.0[k]
+    }
+}
+
+/// PAPER M3 in process: the receivers of a message share its decoding (the first that needs
+/// it decodes, the rest read the same rows), and each merges as an agent process does,
+/// decoding the bytes itself: the same table, the same count of what was heard and of what
+/// did not decode, the same record of the senders.
+#[test]
+fn m3_receivers_of_a_message_share_its_decoding_and_merge_as_if_they_decoded_it() {
+    let (a, b) = (AgentRef { role: Role::Worker, id: 7 }, AgentRef { role: Role::Courier, id: 2 });
+    let theirs = table_of(&[green(1.0, 1.0, 2, 40), black(2.0, 0.5, 0, 41), green(0.5, 2.5, 1, 12)]);
+    let mut good = Vec::new();
+    theirs.encode_into(&mut good, Some(crate::table::Claim { row: 1, since: 30 }));
+    let bad = good[..good.len() - 2].to_vec();
+    let d = Delivery { messages: vec![Message::new(a, good), Message::new(b, bad)], inbox: vec![vec![0, 1]; 3] };
+    // Three receivers that knew different things.
+    let known = [Table::new(), table_of(&[green(1.0, 1.0, 0, 50)]), table_of(&[black(2.0, 0.5, 3, 10)])];
+    for (k, start) in known.iter().enumerate() {
+        let (mut shared, mut shared_last, mut shared_invalid) = (start.clone(), LastHeard::default(), 0);
+        let heard = merge_inbox(&mut shared, d.source(k).inbox(), &mut shared_last, &mut shared_invalid);
+        assert!(d.messages.iter().all(|m| m.decoded.is_done()), "receiver {k}: the shared decodings were read");
+        let src = d.source(k);
+        let own = OwnDecoding(src.inbox().iter().map(|m| MsgRef { decoded: None, ..m }).collect());
+        let (mut alone, mut alone_last, mut alone_invalid) = (start.clone(), LastHeard::default(), 0);
+        let heard_alone = merge_inbox(&mut alone, Inbox::new(&own), &mut alone_last, &mut alone_invalid);
+        assert_eq!(shared.rows(), alone.rows(), "receiver {k}");
+        assert_eq!((heard, shared_invalid), (heard_alone, alone_invalid), "receiver {k}");
+        assert_eq!(shared_invalid, 1, "receiver {k}: the cut message does not decode");
+        assert_eq!(shared_last, alone_last, "receiver {k}");
     }
 }

@@ -382,6 +382,31 @@ fn radio_reaches_neighbours_in_range_only() {
     assert!(d.source(0).inbox().is_empty(), "a sender does not hear itself");
 }
 
+/// A message's shared decoding holds the table its bytes hold this tick: the world forgets a
+/// decoding whenever it reuses the message for other bytes (the next tick's), and keeps its
+/// buffer.
+#[test]
+fn a_reused_message_forgets_the_decoding_of_its_last_bytes() {
+    let sc = scenario("[couriers]\ncount = 1\n[radio]\nworker_range_m = 0.5\ncourier_range_m = 0.5\n");
+    let mut w = World::new(sc, Method::DECENTRALIZED);
+    place(&mut w, 0, 1.0, 1.0, 0.0);
+    place(&mut w, 1, 1.4, 1.0, 0.0);
+    let mut t = crate::table::Table::new();
+    let mut d = Delivery::default();
+    let mut actions = vec![Action::default(); 2];
+    let mut buffer = None;
+    for k in 0..3u64 {
+        t.discover(crate::table::Row::discovered(Color::Green, [0.5 * k as f64, 1.0], 3, 10 * k));
+        actions[0].message = Some(t.encode());
+        w.step(&actions, &mut d);
+        let m = &d.messages[0];
+        assert!(!m.decoded.is_done(), "tick {k}: nothing decoded before a receiver asks");
+        let (claim, rows) = m.decoded.get(&m.bytes);
+        assert_eq!((claim, rows), (Some(None), t.rows()), "tick {k}: this tick's table");
+        assert_eq!(*buffer.get_or_insert(rows.as_ptr()), rows.as_ptr(), "tick {k}: the same buffer");
+    }
+}
+
 fn run_hash(seed: u64) -> u64 {
     let text = CLUTTERED.replace("seed = 11", &format!("seed = {seed}"));
     let sc = Arc::new(Scenario::from_toml(&text, "cluttered.toml").expect("valid"));
