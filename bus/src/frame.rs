@@ -305,7 +305,7 @@ impl<'a> FrameInbox<'a> {
         let off = get_u32(self.buf, m + 4)? as usize;
         let n = get_u32(self.buf, m + 8)? as usize;
         let bytes = off.checked_add(n).and_then(|e| self.buf.get(off..e)).ok_or(WireError::Bounds("payload"))?;
-        Ok(MsgRef { from: AgentRef { role, id }, bytes, digest: get_u64(self.buf, m + 12)?, decoded: None })
+        Ok(MsgRef { from: AgentRef { role, id }, bytes, digest: get_u64(self.buf, m + 12)?, shared: None })
     }
 }
 
@@ -319,7 +319,7 @@ impl InboxSource for FrameInbox<'_> {
             from: AgentRef { role: Role::Worker, id: 0 },
             bytes: &[],
             digest: 0,
-            decoded: None,
+            shared: None,
         })
     }
 }
@@ -488,6 +488,7 @@ mod tests {
         let alive = [true, false, true];
         let from = |id| AgentRef { role: Role::Worker, id };
         let delivery = Delivery {
+            histories: Default::default(),
             messages: vec![Message::new(from(1), b"abc".to_vec()), Message::new(from(3), b"zz".to_vec())],
             inbox: vec![vec![1], vec![], vec![0, 1]],
         };
@@ -520,6 +521,7 @@ mod tests {
         let s: Vec<Sensors> = (0..2).map(sensors).collect();
         let alive = [true, true];
         let delivery = Delivery {
+            histories: Default::default(),
             messages: vec![
                 Message::new(AgentRef { role: Role::Courier, id: 4 }, b"hello".to_vec()),
                 Message::new(AgentRef { role: Role::Station, id: 2 }, b"xyz".to_vec()),

@@ -99,7 +99,7 @@ fn frames_that_outgrow_their_samples_reach_every_agent_whole() {
         // Agent 1 hears the message of each other agent; the others hear agent 1's.
         let messages = (0..n).map(|k| Message::new(all[k], vec![(tick as u8) * 10 + k as u8; size])).collect();
         let inbox = vec![vec![1, 2], vec![0], vec![0]];
-        let delivery = Delivery { messages, inbox };
+        let delivery = Delivery { messages, inbox, histories: Default::default() };
         let all_sensors: Vec<_> = (0..n).map(|_| sensors(tick)).collect();
         link.publish(&FrameParts { tick, over: false, sensors: &all_sensors, alive: &alive, delivery: &delivery })
             .expect("publish");

@@ -92,6 +92,15 @@ impl Row {
         }
     }
 
+    /// Whether two rows are the same bit for bit (floats by their bits: `0.0` and `-0.0` differ).
+    pub fn same_bits(&self, other: &Row) -> bool {
+        let floats = |r: &Row| [r.x_m.to_bits(), r.y_m.to_bits(), r.z_m.to_bits()];
+        let Row { occupied, capacity, deployed, needed, hops, time, color, .. } = *self;
+        floats(self) == floats(other)
+            && (occupied, capacity, deployed, needed, hops, time, color)
+                == (other.occupied, other.capacity, other.deployed, other.needed, other.hops, other.time, other.color)
+    }
+
     /// Whether the centre's three coordinates are finite (as every received row's must be).
     fn finite(&self) -> bool {
         self.x_m.is_finite() && self.y_m.is_finite() && self.z_m.is_finite()
@@ -151,6 +160,13 @@ pub struct Table {
     /// again. Never serialized (a table read back starts a count of its own).
     #[serde(skip)]
     edits: u64,
+    /// How many merges moved a row's centre (see [`Table::merge_changed`]). Never serialized.
+    #[serde(skip)]
+    moves: u64,
+    /// Rows [`Table::merge_changed`] passed over, for tests to see that it does.
+    #[cfg(test)]
+    #[serde(skip)]
+    pub(crate) passed_over: u64,
 }
 
 /// How a table is serialized: its rows only.
@@ -591,30 +607,77 @@ impl Table {
     pub fn merge(&mut self, received: &[Row]) -> MergeOutcome {
         let mut out = MergeOutcome::default();
         for r in received {
-            match self.find(r.color, r.center()) {
-                Some(i) => {
-                    if r.time > self.rows[i].time
-                        && let Some(mine) = self.edit(i)
-                    {
-                        let hops = mine.hops.min(r.hops.saturating_add(1));
-                        let moves = (mine.x_m.to_bits(), mine.y_m.to_bits()) != (r.x_m.to_bits(), r.y_m.to_bits());
-                        *mine = Row { hops, ..*r };
-                        self.places.moved(i, r);
-                        if moves {
-                            // Any row's answer may be another now (see `Exact`).
-                            self.refile();
-                        }
-                        out.replaced += 1;
-                    }
-                }
-                None if self.rows.len() < MAX_ROWS => {
-                    self.push(Row { hops: r.hops.saturating_add(1), ..*r });
-                    out.added += 1;
-                }
-                None => {}
-            }
+            self.merge_row(r, &mut out);
         }
         out
+    }
+
+    /// How many merges moved a row's centre so far.
+    pub fn moves(&self) -> u64 {
+        self.moves
+    }
+
+    /// [`Table::merge`] of `received`, a sender's table, by a receiver that merged the
+    /// sender's table of message `after` before and has moved no centre since, that merge
+    /// included ([`Table::moves`] now what it was before that merge): the rows unchanged since
+    /// that message (`since[i] <= after`, row `i` having held what it holds since message
+    /// `since[i]`) are passed over until this merge moves a centre. The same outcome and the
+    /// same table as merging them all: merging a row a second time changes nothing while no
+    /// centre moves, because the first time left a row of ours of its centre at least as new
+    /// as it (or the table full), and since then rows were only appended or made newer, and an
+    /// appended row comes after every row that matched before. A move breaks that (a centre
+    /// moved near another row's may now be matched first), hence the counts of moves. Most
+    /// rows heard are unchanged since the sender's table the receiver merged last: nine in ten
+    /// at 1,000 workers, three in four at 100.
+    pub fn merge_changed(&mut self, received: &[Row], since: &[u64], after: u64) -> MergeOutcome {
+        debug_assert_eq!(received.len(), since.len(), "a message number for every row");
+        let moves = self.moves;
+        let mut out = MergeOutcome::default();
+        for (r, &s) in received.iter().zip(since) {
+            if s <= after && self.moves == moves {
+                debug_assert!(
+                    match self.find(r.color, r.center()) {
+                        Some(i) => self.rows[i].time >= r.time,
+                        None => self.rows.len() >= MAX_ROWS,
+                    },
+                    "a row passed over would change the table: {r:?}"
+                );
+                #[cfg(test)]
+                {
+                    self.passed_over += 1;
+                }
+                continue;
+            }
+            self.merge_row(r, &mut out);
+        }
+        out
+    }
+
+    /// PAPER M3 for one received row.
+    fn merge_row(&mut self, r: &Row, out: &mut MergeOutcome) {
+        match self.find(r.color, r.center()) {
+            Some(i) => {
+                if r.time > self.rows[i].time
+                    && let Some(mine) = self.edit(i)
+                {
+                    let hops = mine.hops.min(r.hops.saturating_add(1));
+                    let moves = (mine.x_m.to_bits(), mine.y_m.to_bits()) != (r.x_m.to_bits(), r.y_m.to_bits());
+                    *mine = Row { hops, ..*r };
+                    self.places.moved(i, r);
+                    if moves {
+                        // Any row's answer may be another now (see `Exact`).
+                        self.refile();
+                        self.moves += 1;
+                    }
+                    out.replaced += 1;
+                }
+            }
+            None if self.rows.len() < MAX_ROWS => {
+                self.push(Row { hops: r.hops.saturating_add(1), ..*r });
+                out.added += 1;
+            }
+            None => {}
+        }
     }
 
     /// The wire encoding without a claim (see [`encode_rows`]).
@@ -800,49 +863,132 @@ pub fn decode_into(bytes: &[u8], out: &mut Vec<Row>) -> Result<Option<Claim>, Wi
 /// so which receiver does it, on which thread, changes nothing. Each distinct table was decoded
 /// about eight times over at 100 and at 1,000 workers (once by each receiver that had not
 /// heard it), a sixth and a third of an in-process tick (`callgrind`). An agent process
-/// decodes what it hears itself, as before (`MsgRef::decoded` is `None` there).
+/// decodes what it hears itself, as before (`MsgRef::shared` is `None` there).
 ///
-/// Its buffer stays with it when its message is reused ([`Decoding::reset`]), with room for
+/// With the rows, the number of the sender's message from which on each row has held what it
+/// holds, from the sender's [`History`] (for [`Table::merge_changed`]).
+///
+/// Its buffers stay with it when its message is reused ([`Decoding::reset`]), with room for
 /// the largest table there is, so that a steady-state tick allocates nothing.
 pub struct Decoding {
     done: std::sync::OnceLock<Decoded>,
-    /// The rows' buffer while nothing is decoded.
-    spare: std::sync::Mutex<Vec<Row>>,
+    /// The buffers while nothing is decoded.
+    spare: std::sync::Mutex<(Vec<Row>, Vec<u64>)>,
 }
 
-/// What [`Decoding`] holds once done: the claim (`None` if the bytes do not decode, and then
-/// no rows) and the rows.
+/// What [`Decoding`] holds once done.
 struct Decoded {
+    /// The claim; `None` if the bytes do not decode (and then no rows).
     claim: Option<Option<Claim>>,
     rows: Vec<Row>,
+    /// For each row, the message from which on the sender's row has held it; empty if the
+    /// sender's history was not given or the bytes do not decode.
+    since: Vec<u64>,
     /// The digest of the bytes decoded, for debug builds to check every later call's bytes.
     #[cfg(debug_assertions)]
     digest: u64,
 }
 
+/// A received table as [`Decoding::get`] gives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Received<'a> {
+    /// The claim; `None` if the bytes do not decode (and then no rows).
+    pub claim: Option<Option<Claim>>,
+    pub rows: &'a [Row],
+    /// For each row, the number of the sender's message from which on the row has held what
+    /// it holds (see [`History`]); `None` without the sender's history.
+    pub since: Option<&'a [u64]>,
+}
+
+/// The sender's side of [`Table::merge_changed`], kept in process for each sender: the rows
+/// of its last table decoded, and for each row the number of the message (its tick) from
+/// which on it has held what it holds, bit for bit, among the sender's messages decoded.
+/// Every message a receiver merged was decoded, so a row whose number is at most that of a
+/// message the receiver merged is the row it merged then. A history starts empty (every row
+/// of the next table new at that message), which is always safe.
+#[derive(Debug, Default)]
+pub struct History {
+    rows: Vec<Row>,
+    since: Vec<u64>,
+}
+
+impl History {
+    /// Room for a table of [`MAX_ROWS`] rows.
+    pub fn new() -> Self {
+        History { rows: Vec::with_capacity(MAX_ROWS), since: Vec::with_capacity(MAX_ROWS) }
+    }
+
+    /// Take in the rows of the sender's message `seq` (later than any before), and write into
+    /// `since` each row's number.
+    fn take_in(&mut self, rows: &[Row], seq: u64, since: &mut Vec<u64>) {
+        since.clear();
+        since.extend(rows.iter().enumerate().map(|(i, r)| match self.rows.get(i) {
+            Some(old) if old.same_bits(r) => self.since[i],
+            _ => seq,
+        }));
+        self.rows.clear();
+        self.rows.extend_from_slice(rows);
+        self.since.clear();
+        self.since.extend_from_slice(since);
+    }
+}
+
+/// A sender's history as a receiver of its message `seq` (its tick) is given it.
+#[derive(Debug, Clone, Copy)]
+pub struct Sender<'a> {
+    pub history: &'a std::sync::Mutex<History>,
+    pub seq: u64,
+}
+
+/// What the receivers of a message share in process: its decoding and its sender's history
+/// (none for a message the world did not send, as in a test).
+#[derive(Debug, Clone, Copy)]
+pub struct Shared<'a> {
+    pub decoding: &'a Decoding,
+    pub sender: Option<Sender<'a>>,
+}
+
+impl<'a> Shared<'a> {
+    /// [`Decoding::get`].
+    pub fn get(&self, bytes: &[u8]) -> Received<'a> {
+        self.decoding.get(bytes, self.sender)
+    }
+}
+
 impl Decoding {
     /// Nothing decoded, with room for a table of [`MAX_ROWS`] rows.
     pub fn new() -> Self {
-        Decoding { done: std::sync::OnceLock::new(), spare: std::sync::Mutex::new(Vec::with_capacity(MAX_ROWS)) }
+        Decoding {
+            done: std::sync::OnceLock::new(),
+            spare: std::sync::Mutex::new((Vec::with_capacity(MAX_ROWS), Vec::with_capacity(MAX_ROWS))),
+        }
     }
 
-    /// The claim and rows of `bytes` (the claim `None` and no rows if they do not decode),
-    /// decoded by this call if no earlier call did. `bytes` are the message's: the same on
+    /// The table in `bytes`, decoded by this call if no earlier call did, and taken into the
+    /// sender's history (if given) then. `bytes` and `sender` are the message's: the same on
     /// every call until [`Decoding::reset`].
-    pub fn get(&self, bytes: &[u8]) -> (Option<Option<Claim>>, &[Row]) {
+    pub fn get(&self, bytes: &[u8], sender: Option<Sender<'_>>) -> Received<'_> {
         let d = self.done.get_or_init(|| {
-            let mut rows = std::mem::take(&mut *self.spare.lock().unwrap_or_else(std::sync::PoisonError::into_inner));
+            let (mut rows, mut since) =
+                std::mem::take(&mut *self.spare.lock().unwrap_or_else(std::sync::PoisonError::into_inner));
             let claim = decode_into(bytes, &mut rows).ok();
+            since.clear();
+            if let (Some(_), Some(s)) = (claim, sender) {
+                let mut h = s.history.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                h.take_in(&rows, s.seq, &mut since);
+            }
             Decoded {
                 claim,
                 rows,
+                since,
                 #[cfg(debug_assertions)]
                 digest: crate::radio::digest(bytes),
             }
         });
         #[cfg(debug_assertions)]
         debug_assert_eq!(d.digest, crate::radio::digest(bytes), "a decoding read with other bytes than it decoded");
-        (d.claim, &d.rows)
+        let since = (d.claim.is_some() && sender.is_some()).then_some(d.since.as_slice());
+        Received { claim: d.claim, rows: &d.rows, since }
     }
 
     /// Whether some call of [`Decoding::get`] decoded the bytes.
@@ -850,12 +996,12 @@ impl Decoding {
         self.done.get().is_some()
     }
 
-    /// Forget what was decoded (the message will carry other bytes), keeping the buffer.
+    /// Forget what was decoded (the message will carry other bytes), keeping the buffers.
     pub fn reset(&mut self) {
-        if let Some(d) = self.done.take() {
-            let spare = self.spare.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner);
-            *spare = d.rows;
-            spare.clear();
+        if let Some(mut d) = self.done.take() {
+            d.rows.clear();
+            d.since.clear();
+            *self.spare.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner) = (d.rows, d.since);
         }
     }
 }
@@ -1771,11 +1917,11 @@ mod tests {
             assert!(!d.is_done(), "nothing decoded after a reset");
             let mut own = Vec::new();
             let alone = decode_into(bytes, &mut own).ok();
-            let (claim, rows) = d.get(bytes);
-            assert_eq!((claim, rows), (alone, own.as_slice()), "{bytes:02x?}");
+            let Received { claim, rows, since } = d.get(bytes, None);
+            assert_eq!((claim, rows, since), (alone, own.as_slice(), None), "{bytes:02x?}");
             assert!(d.is_done());
             // Read again: the same rows, not decoded again.
-            assert_eq!(d.get(bytes).1.as_ptr(), rows.as_ptr());
+            assert_eq!(d.get(bytes, None).rows.as_ptr(), rows.as_ptr());
             assert_eq!(*buffer.get_or_insert(rows.as_ptr()), rows.as_ptr(), "one buffer throughout");
             d.reset();
         }
@@ -1789,9 +1935,9 @@ mod tests {
         let mut t = Table::new();
         t.discover(row(Color::Green, 1.0, 1.0, 5));
         let d = Decoding::new();
-        d.get(&t.encode());
+        d.get(&t.encode(), None);
         t.discover(row(Color::Green, 2.0, 1.0, 5));
-        d.get(&t.encode());
+        d.get(&t.encode(), None);
     }
 
     #[test]

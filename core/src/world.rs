@@ -16,7 +16,7 @@ use crate::geometry::{Grid, Rect, RectIndex, Vec2, ray_circle, ray_exit, wrap_an
 use crate::radio::{Medium, MediumConfig, Node, Offer, RadioCounters};
 use crate::rng::{Rng, stream};
 use crate::scenario::{AgentRef, Color, Method, Role, Scenario};
-use crate::table::Decoding;
+use crate::table::{Decoding, History, Sender, Shared};
 
 /// The fewest bodies a thread senses for at a time ([`World::sense_all_on`]; fewer than two
 /// pieces' worth are sensed on the calling thread alone).
@@ -193,19 +193,46 @@ pub struct Sensors {
 /// A message in flight: who sent it (fixed by the world, never by the payload), its bytes,
 /// their [`crate::radio::digest`] (taken by the world once, for all receivers), and the table
 /// they hold as the first receiver that needed it decoded it, for the others
-/// ([`crate::table::Decoding`]; the world resets it whenever the bytes change).
+/// ([`crate::table::Decoding`]; the world resets it whenever the bytes change). A message the
+/// world sent also says which agent sent it, by index, and at which tick: the sender's
+/// [`crate::table::History`] in the [`Delivery`] and the message's number in it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Message {
     pub from: AgentRef,
     pub bytes: Vec<u8>,
     pub digest: u64,
     pub decoded: Decoding,
+    pub sent: Option<(u32, u64)>,
 }
 
 impl Message {
     pub fn new(from: AgentRef, bytes: Vec<u8>) -> Self {
         let digest = crate::radio::digest(&bytes);
-        Message { from, bytes, digest, decoded: Decoding::new() }
+        Message { from, bytes, digest, decoded: Decoding::new(), sent: None }
+    }
+}
+
+/// Each agent's [`History`] as a sender, by agent index, for the receivers of its messages to
+/// share in process. A copy starts empty (always safe: see [`History`]) and all are equal.
+#[derive(Debug, Default)]
+pub struct Histories(Vec<std::sync::Mutex<History>>);
+
+impl Histories {
+    /// An empty history for each of `n` senders.
+    pub fn new(n: usize) -> Self {
+        Histories((0..n).map(|_| std::sync::Mutex::new(History::new())).collect())
+    }
+}
+
+impl Clone for Histories {
+    fn clone(&self) -> Self {
+        Histories::default()
+    }
+}
+
+impl PartialEq for Histories {
+    fn eq(&self, _: &Self) -> bool {
+        true
     }
 }
 
@@ -215,25 +242,30 @@ impl Message {
 pub struct Delivery {
     pub messages: Vec<Message>,
     pub inbox: Vec<Vec<u32>>,
+    pub histories: Histories,
 }
 
 impl Delivery {
     /// The inbox of `agent`: call [`DeliveryInbox::inbox`] on it.
     pub fn source(&self, agent: usize) -> DeliveryInbox<'_> {
-        DeliveryInbox { messages: &self.messages, indices: self.inbox.get(agent).map_or(&[], |v| v.as_slice()) }
+        DeliveryInbox {
+            messages: &self.messages,
+            indices: self.inbox.get(agent).map_or(&[], |v| v.as_slice()),
+            histories: &self.histories.0,
+        }
     }
 }
 
 /// A message as a controller reads it: who sent it, the bytes, wherever they live (a
 /// [`Delivery`] in process, a shared-memory frame in an agent process), the world's
-/// [`crate::radio::digest`] of them, and in process the decoding its receivers share
-/// ([`Message::decoded`]; `None` in an agent process, which decodes what it hears itself).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// [`crate::radio::digest`] of them, and in process what its receivers share (its decoding
+/// and its sender's history; `None` in an agent process, which decodes what it hears itself).
+#[derive(Debug, Clone, Copy)]
 pub struct MsgRef<'a> {
     pub from: AgentRef,
     pub bytes: &'a [u8],
     pub digest: u64,
-    pub decoded: Option<&'a Decoding>,
+    pub shared: Option<Shared<'a>>,
 }
 
 /// Where an inbox's messages come from.
@@ -248,6 +280,7 @@ pub trait InboxSource {
 pub struct DeliveryInbox<'a> {
     messages: &'a [Message],
     indices: &'a [u32],
+    histories: &'a [std::sync::Mutex<History>],
 }
 
 impl DeliveryInbox<'_> {
@@ -262,7 +295,13 @@ impl InboxSource for DeliveryInbox<'_> {
     }
     fn message(&self, k: usize) -> MsgRef<'_> {
         let m = &self.messages[self.indices[k] as usize];
-        MsgRef { from: m.from, bytes: &m.bytes, digest: m.digest, decoded: Some(&m.decoded) }
+        let sender = m.sent.and_then(|(i, seq)| Some(Sender { history: self.histories.get(i as usize)?, seq }));
+        MsgRef {
+            from: m.from,
+            bytes: &m.bytes,
+            digest: m.digest,
+            shared: Some(Shared { decoding: &m.decoded, sender }),
+        }
     }
 }
 
@@ -560,6 +599,7 @@ impl World {
                     bytes: Vec::with_capacity((sc.radio.max_payload_bytes as usize).min(MESSAGE_BUFFER)),
                     digest: 0,
                     decoded: Decoding::new(),
+                    sent: None,
                 })
                 .collect(),
         };
@@ -1104,6 +1144,8 @@ impl World {
         delivery.messages.reserve(n);
         delivery.inbox.resize_with(n, || Vec::with_capacity(n.min(INBOX_RESERVE)));
         delivery.inbox.iter_mut().for_each(Vec::clear);
+        delivery.histories.0.resize_with(n, || std::sync::Mutex::new(History::new()));
+        let tick = self.tick;
         st.nodes.clear();
         let info = &self.info;
         st.nodes.extend(self.bodies.iter().zip(info).map(|(b, a)| Node {
@@ -1132,6 +1174,7 @@ impl World {
                 m.bytes.extend_from_slice(payload);
                 m.digest = crate::radio::digest(&m.bytes);
                 m.decoded.reset();
+                m.sent = Some((from as u32, tick));
                 delivery.messages.push(m);
                 (delivery.messages.len() - 1) as u32
             });

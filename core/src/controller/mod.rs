@@ -89,7 +89,31 @@ pub struct LastHeard {
 }
 
 /// A sender's last table as heard: its length in bytes, its digest, and the sender's claim.
-type LastTable = (usize, u64, Option<SpotClaim>);
+/// In process also the sender's message it was (its number in the sender's
+/// [`crate::table::History`]) and our table's count of moves before we merged it, for
+/// [`Table::merge_changed`] the next time: how it was merged, not what was heard, so neither
+/// compared nor serialized (a record read back merges the next table whole).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+struct LastTable {
+    len: usize,
+    digest: u64,
+    claim: Option<SpotClaim>,
+    #[serde(skip)]
+    merged: Option<Merged>,
+}
+
+/// See [`LastTable`]: the sender's message number, and our count of moves before the merge.
+#[derive(Debug, Clone, Copy)]
+struct Merged {
+    seq: u64,
+    moves: u64,
+}
+
+impl PartialEq for LastTable {
+    fn eq(&self, other: &Self) -> bool {
+        (self.len, self.digest, self.claim) == (other.len, other.digest, other.claim)
+    }
+}
 
 /// What the bytes of a table sent hold: the table's edit count and the claim.
 type Holds = (u64, Option<crate::table::Claim>);
@@ -173,20 +197,18 @@ impl LastHeard {
         }
     }
 
-    /// If a message of `len` bytes and `digest` repeats what `from` sent last, its claim then.
-    fn repeat(&self, from: AgentRef, len: usize, digest: u64) -> Option<Option<SpotClaim>> {
-        let i = self.from.binary_search(&sender_key(from)).ok()?;
-        let (l, d, claim) = self.last[i];
-        (l == len && d == digest).then_some(claim)
+    /// What `from` sent last, if we heard it.
+    fn last_of(&self, from: AgentRef) -> Option<LastTable> {
+        self.from.binary_search(&sender_key(from)).ok().map(|i| self.last[i])
     }
 
-    fn remember(&mut self, from: AgentRef, len: usize, digest: u64, claim: Option<SpotClaim>) {
+    fn remember(&mut self, from: AgentRef, table: LastTable) {
         let key = sender_key(from);
         match self.from.binary_search(&key) {
-            Ok(i) => self.last[i] = (len, digest, claim),
+            Ok(i) => self.last[i] = table,
             Err(i) => {
                 self.from.insert(i, key);
-                self.last.insert(i, (len, digest, claim));
+                self.last.insert(i, table);
             }
         }
     }
@@ -198,30 +220,43 @@ pub fn merge_inbox(table: &mut Table, inbox: Inbox<'_>, last: &mut LastHeard, in
     let mut heard = Heard::default();
     last.claims.clear();
     for m in inbox.iter() {
-        let d = m.digest;
-        if let Some(claim) = last.repeat(m.from, m.bytes.len(), d) {
+        let (len, digest) = (m.bytes.len(), m.digest);
+        let before = last.last_of(m.from);
+        if let Some(t) = before.filter(|t| (t.len, t.digest) == (len, digest)) {
             heard.from_station |= m.from.role == Role::Station;
-            last.claims.push((m.from, claim));
+            last.claims.push((m.from, t.claim));
             continue;
         }
-        // In process the receivers of a message share its decoding; an agent process decodes
-        // into its own buffer.
+        // In process the receivers of a message share its decoding and its sender's history;
+        // an agent process decodes into its own buffer and merges every row.
         let mut own = std::mem::take(&mut last.rows);
-        let (claim, rows) = match m.decoded {
+        let received = match m.shared {
             Some(shared) => shared.get(m.bytes),
-            None => (crate::table::decode_into(m.bytes, &mut own).ok(), own.as_slice()),
+            None => {
+                let claim = crate::table::decode_into(m.bytes, &mut own).ok();
+                crate::table::Received { claim, rows: own.as_slice(), since: None }
+            }
         };
-        let out = claim.map(|claim| {
+        let moves = table.moves();
+        let after = before.and_then(|t| t.merged).filter(|g| g.moves == moves).map(|g| g.seq);
+        let rows = received.rows;
+        let out = received.claim.map(|claim| {
             let spot = claim
                 .and_then(|c| rows.get(usize::from(c.row)).map(|r| (r, c.since)))
                 .map(|(r, since)| SpotClaim { color: r.color, center: r.center(), since });
-            (table.merge(rows), spot)
+            let outcome = match (received.since, after) {
+                (Some(since), Some(after)) => table.merge_changed(rows, since, after),
+                _ => table.merge(rows),
+            };
+            (outcome, spot)
         });
+        let seq = m.shared.and_then(|s| s.sender).filter(|_| received.since.is_some()).map(|s| s.seq);
         own.clear();
         last.rows = own;
         match out {
             Some((out, claim)) => {
-                last.remember(m.from, m.bytes.len(), d, claim);
+                let merged = seq.map(|seq| Merged { seq, moves });
+                last.remember(m.from, LastTable { len, digest, claim, merged });
                 last.claims.push((m.from, claim));
                 heard.added += out.added;
                 heard.replaced += out.replaced;

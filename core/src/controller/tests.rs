@@ -125,6 +125,7 @@ fn sensors(tick: u64, pos: [f64; 2]) -> Sensors {
 
 fn delivery_of(tables: &[(AgentRef, &Table)]) -> Delivery {
     Delivery {
+        histories: Default::default(),
         messages: tables.iter().map(|(from, t)| Message::new(*from, t.encode())).collect(),
         inbox: vec![(0..tables.len() as u32).collect()],
     }
@@ -595,7 +596,7 @@ fn what_was_heard_makes_two_records_differ_and_their_buffers_do_not() {
     let worker = AgentRef { role: Role::Worker, id: 4 };
     let t = table_of(&[green(1.5, 1.5, 0, 0)]);
     let hear = |last: &mut LastHeard, m: Message| {
-        let d = Delivery { messages: vec![m], inbox: vec![vec![0]] };
+        let d = Delivery { histories: Default::default(), messages: vec![m], inbox: vec![vec![0]] };
         merge_inbox(&mut Table::new(), d.source(0).inbox(), last, &mut 0);
     };
     let mut a = LastHeard::default();
@@ -626,7 +627,7 @@ fn what_was_heard_makes_two_records_differ_and_their_buffers_do_not() {
 
 /// Would `last` take `bytes` from `from` for a repeat?
 fn again(last: &LastHeard, from: AgentRef, bytes: &[u8]) -> bool {
-    last.repeat(from, bytes.len(), crate::radio::digest(bytes)).is_some()
+    last.last_of(from).is_some_and(|t| (t.len, t.digest) == (bytes.len(), crate::radio::digest(bytes)))
 }
 
 #[test]
@@ -643,7 +644,11 @@ fn every_sender_of_a_crowd_heard_in_any_order_is_remembered_as_itself() {
     let mut last = LastHeard::default();
     let (mut mine, mut invalid) = (Table::new(), 0);
     for (k, &from) in senders.iter().enumerate() {
-        let d = Delivery { messages: vec![Message::new(from, table(k))], inbox: vec![vec![0]] };
+        let d = Delivery {
+            histories: Default::default(),
+            messages: vec![Message::new(from, table(k))],
+            inbox: vec![vec![0]],
+        };
         merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
     }
     for (k, &from) in senders.iter().enumerate() {
@@ -665,7 +670,11 @@ fn a_repeated_table_is_skipped_but_still_tells_who_sent_it_and_its_claim() {
     let mut invalid = 0;
     let claimed = claim_from(4, &spot, 0, 33);
     let from_station = Message::new(station, two.encode());
-    let d = Delivery { messages: vec![claimed.clone(), from_station.clone()], inbox: vec![vec![0, 1]] };
+    let d = Delivery {
+        histories: Default::default(),
+        messages: vec![claimed.clone(), from_station.clone()],
+        inbox: vec![vec![0, 1]],
+    };
     let h = merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
     assert_eq!((h.added, h.replaced, h.from_station), (2, 0, true));
     let claim = last.claims()[0].1.expect("worker 4 says where it works");
@@ -683,18 +692,22 @@ fn a_repeated_table_is_skipped_but_still_tells_who_sent_it_and_its_claim() {
     let n = claimed.bytes.len();
     assert!(!again(&last, worker, &claimed.bytes[..n - 1]), "a byte fewer");
     assert!(!again(&last, worker, &[claimed.bytes.as_slice(), &[0]].concat()), "a byte more");
-    let d = Delivery { messages: vec![claimed.clone()], inbox: vec![vec![0]] };
+    let d = Delivery { histories: Default::default(), messages: vec![claimed.clone()], inbox: vec![vec![0]] };
     let h = merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
     assert_eq!((h.added, h.replaced, h.from_station), (0, 0, false), "a repeat from a worker");
     assert_eq!(last.claims(), &[(worker, Some(claim))]);
-    let d = Delivery { messages: vec![from_station], inbox: vec![vec![0]] };
+    let d = Delivery { histories: Default::default(), messages: vec![from_station], inbox: vec![vec![0]] };
     assert!(
         merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid).from_station,
         "a repeat from a station"
     );
     // A newer state of a known row is a replacement, and counted as one (K1 rebroadcasts on it).
     let newer = table_of(&[Row { deployed: 2, needed: 1, occupied: true, ..green(1.5, 1.5, 0, 50) }]);
-    let d = Delivery { messages: vec![Message::new(worker, newer.encode())], inbox: vec![vec![0]] };
+    let d = Delivery {
+        histories: Default::default(),
+        messages: vec![Message::new(worker, newer.encode())],
+        inbox: vec![vec![0]],
+    };
     let h = merge_inbox(&mut mine, d.source(0).inbox(), &mut last, &mut invalid);
     assert_eq!((h.added, h.replaced), (0, 1));
     assert_eq!(invalid, 0);
@@ -717,6 +730,7 @@ fn undecodable_payloads_are_counted_not_fatal() {
     let sc = scenario(ONE_SPOT);
     let mut w = Worker::new(worker_params(&sc, Method::STATIC), Color::Green, Rng::stream(1, 2, 3));
     let d = Delivery {
+        histories: Default::default(),
         messages: vec![Message::new(AgentRef { role: Role::Worker, id: 2 }, vec![1, 2, 3])],
         inbox: vec![vec![0]],
     };
@@ -839,7 +853,7 @@ fn on_spot(tick: u64) -> Sensors {
 
 /// A delivery of `msgs` to one receiver.
 fn tell(msgs: Vec<Message>) -> Delivery {
-    Delivery { inbox: vec![(0..msgs.len() as u32).collect()], messages: msgs }
+    Delivery { inbox: vec![(0..msgs.len() as u32).collect()], messages: msgs, histories: Default::default() }
 }
 
 /// Worker `id` that knows the spot at (1.5, 1.5) and joined it at tick 100, standing in it.
@@ -1366,7 +1380,11 @@ fn m3_receivers_of_a_message_share_its_decoding_and_merge_as_if_they_decoded_it(
     let mut good = Vec::new();
     theirs.encode_into(&mut good, Some(crate::table::Claim { row: 1, since: 30 }));
     let bad = good[..good.len() - 2].to_vec();
-    let d = Delivery { messages: vec![Message::new(a, good), Message::new(b, bad)], inbox: vec![vec![0, 1]; 3] };
+    let d = Delivery {
+        histories: Default::default(),
+        messages: vec![Message::new(a, good), Message::new(b, bad)],
+        inbox: vec![vec![0, 1]; 3],
+    };
     // Three receivers that knew different things.
     let known = [Table::new(), table_of(&[green(1.0, 1.0, 0, 50)]), table_of(&[black(2.0, 0.5, 3, 10)])];
     for (k, start) in known.iter().enumerate() {
@@ -1374,7 +1392,7 @@ fn m3_receivers_of_a_message_share_its_decoding_and_merge_as_if_they_decoded_it(
         let heard = merge_inbox(&mut shared, d.source(k).inbox(), &mut shared_last, &mut shared_invalid);
         assert!(d.messages.iter().all(|m| m.decoded.is_done()), "receiver {k}: the shared decodings were read");
         let src = d.source(k);
-        let own = OwnDecoding(src.inbox().iter().map(|m| MsgRef { decoded: None, ..m }).collect());
+        let own = OwnDecoding(src.inbox().iter().map(|m| MsgRef { shared: None, ..m }).collect());
         let (mut alone, mut alone_last, mut alone_invalid) = (start.clone(), LastHeard::default(), 0);
         let heard_alone = merge_inbox(&mut alone, Inbox::new(&own), &mut alone_last, &mut alone_invalid);
         assert_eq!(shared.rows(), alone.rows(), "receiver {k}");
@@ -1382,4 +1400,136 @@ fn m3_receivers_of_a_message_share_its_decoding_and_merge_as_if_they_decoded_it(
         assert_eq!(shared_invalid, 1, "receiver {k}: the cut message does not decode");
         assert_eq!(shared_last, alone_last, "receiver {k}");
     }
+}
+
+/// Rows of a few spots close together: centres a fraction of the match radius apart (so that
+/// rows match each other, and a row replaced by a newer one of another centre moves), -0
+/// beside 0, both colours, a few ticks.
+fn close_row() -> impl proptest::strategy::Strategy<Value = Row> {
+    use proptest::prelude::*;
+    let step = crate::table::MATCH_RADIUS_M * 0.7;
+    let coordinate = prop_oneof![
+        6 => (0u8..4).prop_map(move |k| f64::from(k) * step),
+        1 => Just(-0.0),
+    ];
+    (coordinate.clone(), coordinate, any::<bool>(), 0u64..12, 0u16..4).prop_map(|(x, y, green, time, hops)| {
+        let color = if green { Color::Green } else { Color::Black };
+        Row { hops, ..Row::discovered(color, [x, y], 3, time) }
+    })
+}
+
+/// One sender's tables, each the last with some rows replaced and some appended.
+fn evolve(state: &mut Vec<Row>, edits: &[(usize, Row)], appended: &[Row]) -> Vec<u8> {
+    for &(i, r) in edits {
+        if !state.is_empty() {
+            let k = i % state.len();
+            state[k] = r;
+        }
+    }
+    state.extend_from_slice(appended);
+    state.truncate(crate::table::MAX_ROWS);
+    let mut bytes = Vec::new();
+    crate::table::encode_rows(state, None, &mut bytes);
+    bytes
+}
+
+/// A receiver merging the sender's tables through the shared decoding and the sender's
+/// history, and one merging them as an agent process does: their tables, what they heard,
+/// and their records must be the same after every tick.
+struct Twins {
+    shared: (Table, LastHeard, u16),
+    alone: (Table, LastHeard, u16),
+}
+
+impl Twins {
+    fn new(start: &[Row]) -> Self {
+        let mut t = Table::new();
+        t.merge(start);
+        Twins { shared: (t.clone(), LastHeard::default(), 0), alone: (t, LastHeard::default(), 0) }
+    }
+
+    /// Receiver 0 of `d` hears its inbox both ways.
+    fn hear(&mut self, d: &Delivery) -> Result<(), String> {
+        let src = d.source(0);
+        let (t, l, inv) = &mut self.shared;
+        let heard = merge_inbox(t, src.inbox(), l, inv);
+        let own = OwnDecoding(src.inbox().iter().map(|m| MsgRef { shared: None, ..m }).collect());
+        let (u, k, jnv) = &mut self.alone;
+        let heard_alone = merge_inbox(u, Inbox::new(&own), k, jnv);
+        let same_rows = t.len() == u.len() && t.rows().iter().zip(u.rows()).all(|(a, b)| a.same_bits(b));
+        if !same_rows || heard != heard_alone || inv != jnv || l != k {
+            return Err(format!("shared {:?} {heard:?}, alone {:?} {heard_alone:?}", t.rows(), u.rows()));
+        }
+        Ok(())
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(600))]
+
+    /// PAPER M3 in process: a receiver that passes over the rows unchanged since the sender's
+    /// table it merged last (`Table::merge_changed`) ends with the table of a receiver that
+    /// merges every row, whatever it heard between (other senders' tables moving its centres),
+    /// whichever of the sender's tables it missed, and whichever nobody decoded.
+    #[test]
+    fn m3_passing_over_unchanged_rows_merges_as_merging_every_row(
+        start in proptest::collection::vec(close_row(), 0..6),
+        first in proptest::collection::vec(close_row(), 0..8),
+        ticks in proptest::collection::vec(
+            (
+                proptest::collection::vec((0usize..16, close_row()), 0..3),
+                proptest::collection::vec(close_row(), 0..2),
+                0u8..4,
+                proptest::option::of(proptest::collection::vec(close_row(), 1..4)),
+            ),
+            1..14,
+        ),
+    ) {
+        let (sender, other) = (AgentRef { role: Role::Courier, id: 1 }, AgentRef { role: Role::Worker, id: 5 });
+        let mut d = Delivery { messages: Vec::new(), inbox: Vec::new(), histories: crate::world::Histories::new(1) };
+        let mut state = first;
+        let mut twins = Twins::new(&start);
+        for (tick, (edits, appended, who, elsewhere)) in ticks.iter().enumerate() {
+            let bytes = evolve(&mut state, edits, appended);
+            let m = Message { sent: Some((0, tick as u64)), ..Message::new(sender, bytes) };
+            d.messages = vec![m];
+            if let Some(rows) = elsewhere {
+                d.messages.push(Message::new(other, table_of_rows(rows).encode()));
+            }
+            // Who hears the sender: the receiver (1, 3), a bystander that decodes it (2, 3),
+            // or nobody (0).
+            let them: Vec<u32> = (1..d.messages.len() as u32).collect();
+            let mut mine = if who % 2 == 1 { vec![0] } else { Vec::new() };
+            mine.extend(&them);
+            d.inbox = vec![mine, if *who >= 2 { vec![0] } else { Vec::new() }];
+            let (mut quiet, mut q, mut qi) = (Table::new(), LastHeard::default(), 0);
+            merge_inbox(&mut quiet, d.source(1).inbox(), &mut q, &mut qi);
+            proptest::prop_assert_eq!(twins.hear(&d), Ok(()), "tick {}", tick);
+        }
+    }
+}
+
+/// Rows merged into a table as they come (two rows of one spot: the first kept).
+fn table_of_rows(rows: &[Row]) -> Table {
+    let mut t = Table::new();
+    t.merge(rows);
+    t
+}
+
+/// And it does pass rows over: a sender whose table changes a row a tick, heard every tick.
+#[test]
+fn m3_a_receiver_passes_over_the_rows_it_merged_before() {
+    let sender = AgentRef { role: Role::Station, id: 0 };
+    let mut d = Delivery { messages: Vec::new(), inbox: vec![vec![0]], histories: crate::world::Histories::new(1) };
+    let mut state: Vec<Row> = (0..20).map(|k| green(0.5 * f64::from(k), 1.0, 0, 1)).collect();
+    let mut twins = Twins::new(&[]);
+    for tick in 0..10u64 {
+        let bytes = evolve(&mut state, &[(tick as usize, green(0.5 * tick as f64, 1.0, 0, 2 + tick))], &[]);
+        d.messages = vec![Message { sent: Some((0, tick)), ..Message::new(sender, bytes) }];
+        twins.hear(&d).expect("the same table both ways");
+    }
+    assert_eq!(twins.shared.0.rows(), state.iter().map(|r| Row { hops: 1, ..*r }).collect::<Vec<_>>());
+    // The first table merged whole, then 19 rows of each passed over.
+    assert_eq!(twins.shared.0.passed_over, 9 * 19);
+    assert_eq!(twins.alone.0.passed_over, 0);
 }

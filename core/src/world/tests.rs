@@ -401,9 +401,9 @@ fn a_reused_message_forgets_the_decoding_of_its_last_bytes() {
         w.step(&actions, &mut d);
         let m = &d.messages[0];
         assert!(!m.decoded.is_done(), "tick {k}: nothing decoded before a receiver asks");
-        let (claim, rows) = m.decoded.get(&m.bytes);
-        assert_eq!((claim, rows), (Some(None), t.rows()), "tick {k}: this tick's table");
-        assert_eq!(*buffer.get_or_insert(rows.as_ptr()), rows.as_ptr(), "tick {k}: the same buffer");
+        let got = m.decoded.get(&m.bytes, None);
+        assert_eq!((got.claim, got.rows), (Some(None), t.rows()), "tick {k}: this tick's table");
+        assert_eq!(*buffer.get_or_insert(got.rows.as_ptr()), got.rows.as_ptr(), "tick {k}: the same buffer");
     }
 }
 
@@ -567,6 +567,7 @@ fn codes_read_back_as_written() {
 fn an_inbox_counts_and_shows_its_messages() {
     let from = |id| AgentRef { role: Role::Worker, id };
     let d = Delivery {
+        histories: Default::default(),
         messages: vec![Message::new(from(1), vec![1]), Message::new(from(2), vec![2, 3])],
         inbox: vec![vec![0, 1], vec![]],
     };
