@@ -1901,6 +1901,76 @@ mod tests {
         ]
     }
 
+    /// `Wire::common_row` reads every row of its shape in one piece (19 or 21 bytes, leaving the
+    /// rest) and leaves every other row to the field-by-field reader, reading nothing.
+    #[test]
+    fn the_common_row_is_read_in_one_piece_and_every_other_row_is_left() {
+        // The row's bytes (past the header, the claim's tag and the row count) and one more;
+        // what `common_row` read, and how many bytes it left.
+        let one = |r: Row| {
+            let mut bytes = Vec::new();
+            encode_rows(&[r], None, &mut bytes);
+            let mut row = bytes[4..].to_vec();
+            row.push(0xaa);
+            let mut wire = Wire { bytes: &row };
+            let read = wire.common_row();
+            (read, row.len(), wire.bytes.len())
+        };
+        let base = Row { occupied: true, ..row(Color::Green, 1.0, 2.0, 250) };
+        for (r, len) in [
+            (base, 19),
+            (Row { occupied: false, color: Color::Black, ..base }, 19),
+            (Row { time: 0, ..base }, 19),
+            (Row { time: 251, ..base }, 21),
+            (Row { time: 65_535, capacity: 127, deployed: 127, needed: 127, hops: 127, ..base }, 21),
+        ] {
+            let (read, bytes, left) = one(r);
+            assert_eq!((read, bytes), (Some(r), len + 1), "{r:?} read in one piece");
+            assert_eq!(left, 1, "{r:?}: its {len} bytes taken, the next left");
+        }
+        for r in [
+            Row { time: 65_536, ..base },
+            Row { capacity: 128, needed: 128, ..base },
+            Row { deployed: 128, ..base },
+            Row { hops: 300, ..base },
+            Row { deployed: 65, capacity: 3, ..base },
+        ] {
+            let (read, bytes, left) = one(r);
+            assert_eq!((read, left), (None, bytes), "{r:?}: not of the common shape (or not plausible): nothing read");
+        }
+    }
+
+    /// `Wire::common_rows` reads rows of the common shape until `most` or the first that is
+    /// not, and says how many; a table's count is kept, so a whole row of the common shape past
+    /// it is refused as trailing bytes.
+    #[test]
+    fn common_rows_stop_at_their_count_and_at_the_first_other_row() {
+        let base = row(Color::Green, 1.0, 2.0, 300);
+        let rows = [base, Row { time: 7, ..base }, Row { time: 70_000, ..base }, base];
+        let mut bytes = Vec::new();
+        encode_rows(&rows, None, &mut bytes);
+        let body = &bytes[4..];
+        for most in 0..4 {
+            let (mut wire, mut out) = (Wire { bytes: body }, Vec::new());
+            let n = wire.common_rows(&mut out, most);
+            // The third row's time takes four bytes: not the common shape.
+            assert_eq!((n, out.as_slice()), (most.min(2), &rows[..most.min(2)]), "at most {most}");
+            assert_eq!(wire.bytes.len(), body.len() - [0, 21, 40, 40][most], "at most {most}");
+        }
+        // Three rows said, four there: the fourth is trailing.
+        let mut short = bytes.clone();
+        short[3] = 3;
+        assert!(matches!(decode(&short), Err(WireError::Trailing(21))), "{:?}", decode(&short));
+        assert_eq!(decode(&bytes).ok().as_deref(), Some(&rows[..]));
+        // And after a row read field by field: two rows said, three there.
+        let mut after = Vec::new();
+        encode_rows(&rows[2..], None, &mut after);
+        after.extend_from_slice(&bytes[4..4 + 21]);
+        assert!(matches!(decode(&after), Err(WireError::Trailing(21))), "{:?}", decode(&after));
+        after[3] = 3;
+        assert_eq!(decode(&after).ok().as_deref(), Some(&[rows[2], rows[3], rows[0]][..]));
+    }
+
     #[test]
     fn a_shared_decoding_is_decode_into_once_and_reset_keeps_its_buffer() {
         let mut t = Table::new();

@@ -404,6 +404,11 @@ fn a_reused_message_forgets_the_decoding_of_its_last_bytes() {
         let got = m.decoded.get(&m.bytes, None);
         assert_eq!((got.claim, got.rows), (Some(None), t.rows()), "tick {k}: this tick's table");
         assert_eq!(*buffer.get_or_insert(got.rows.as_ptr()), got.rows.as_ptr(), "tick {k}: the same buffer");
+        // A copy of the delivery is equal to it, its decodings not done, its histories empty.
+        let copy = d.clone();
+        assert_eq!(copy, d);
+        assert_eq!(format!("{:?}", copy.messages[0].decoded), "Decoding { done: false }");
+        assert_eq!(format!("{:?}", m.decoded), "Decoding { done: true }");
     }
 }
 
