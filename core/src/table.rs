@@ -884,6 +884,8 @@ struct Decoded {
     /// For each row, the message from which on the sender's row has held it; empty if the
     /// sender's history was not given or the bytes do not decode.
     since: Vec<u64>,
+    /// The history they were taken into and the message's number there, if they were.
+    taken: Option<(u64, u64)>,
     /// The digest of the bytes decoded, for debug builds to check every later call's bytes.
     #[cfg(debug_assertions)]
     digest: u64,
@@ -895,27 +897,50 @@ pub struct Received<'a> {
     /// The claim; `None` if the bytes do not decode (and then no rows).
     pub claim: Option<Option<Claim>>,
     pub rows: &'a [Row],
-    /// For each row, the number of the sender's message from which on the row has held what
-    /// it holds (see [`History`]); `None` without the sender's history.
-    pub since: Option<&'a [u64]>,
+    /// The rows as the sender's history has them; `None` without the sender's history.
+    pub since: Option<Since<'a>>,
+}
+
+/// A received table's rows as the sender's [`History`] has them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Since<'a> {
+    /// Which history ([`History::id`]) and the message's number in it.
+    pub history: u64,
+    pub seq: u64,
+    /// For each row, the number of the sender's message from which on it has held what it
+    /// holds.
+    pub rows: &'a [u64],
 }
 
 /// The sender's side of [`Table::merge_changed`], kept in process for each sender: the rows
 /// of its last table decoded, and for each row the number of the message (its tick) from
 /// which on it has held what it holds, bit for bit, among the sender's messages decoded.
 /// Every message a receiver merged was decoded, so a row whose number is at most that of a
-/// message the receiver merged is the row it merged then. A history starts empty (every row
-/// of the next table new at that message), which is always safe.
-#[derive(Debug, Default)]
+/// message the receiver merged is the row it merged then — of the same history: each has a
+/// number of its own in the process ([`History::id`]), which a receiver keeps with the number
+/// of the message it merged, so that a record made with one history (another world's, a copied
+/// delivery's) is never read against another.
+#[derive(Debug)]
 pub struct History {
+    id: u64,
     rows: Vec<Row>,
     since: Vec<u64>,
 }
 
 impl History {
-    /// Room for a table of [`MAX_ROWS`] rows.
+    /// A history of its own, empty, with room for a table of [`MAX_ROWS`] rows.
     pub fn new() -> Self {
-        History { rows: Vec::with_capacity(MAX_ROWS), since: Vec::with_capacity(MAX_ROWS) }
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        History {
+            id: NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            rows: Vec::with_capacity(MAX_ROWS),
+            since: Vec::with_capacity(MAX_ROWS),
+        }
+    }
+
+    /// This history's number, unlike any other's in the process.
+    pub fn id(&self) -> u64 {
+        self.id
     }
 
     /// Take in the rows of the sender's message `seq` (later than any before), and write into
@@ -973,21 +998,24 @@ impl Decoding {
                 std::mem::take(&mut *self.spare.lock().unwrap_or_else(std::sync::PoisonError::into_inner));
             let claim = decode_into(bytes, &mut rows).ok();
             since.clear();
+            let mut taken = None;
             if let (Some(_), Some(s)) = (claim, sender) {
                 let mut h = s.history.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
                 h.take_in(&rows, s.seq, &mut since);
+                taken = Some((h.id, s.seq));
             }
             Decoded {
                 claim,
                 rows,
                 since,
+                taken,
                 #[cfg(debug_assertions)]
                 digest: crate::radio::digest(bytes),
             }
         });
         #[cfg(debug_assertions)]
         debug_assert_eq!(d.digest, crate::radio::digest(bytes), "a decoding read with other bytes than it decoded");
-        let since = (d.claim.is_some() && sender.is_some()).then_some(d.since.as_slice());
+        let since = d.taken.map(|(history, seq)| Since { history, seq, rows: &d.since });
         Received { claim: d.claim, rows: &d.rows, since }
     }
 
@@ -1003,6 +1031,12 @@ impl Decoding {
             d.since.clear();
             *self.spare.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner) = (d.rows, d.since);
         }
+    }
+}
+
+impl Default for History {
+    fn default() -> Self {
+        History::new()
     }
 }
 

@@ -102,9 +102,11 @@ struct LastTable {
     merged: Option<Merged>,
 }
 
-/// See [`LastTable`]: the sender's message number, and our count of moves before the merge.
+/// See [`LastTable`]: the sender's history ([`crate::table::History::id`]) and message number
+/// there, and our count of moves before the merge.
 #[derive(Debug, Clone, Copy)]
 struct Merged {
+    history: u64,
     seq: u64,
     moves: u64,
 }
@@ -237,25 +239,30 @@ pub fn merge_inbox(table: &mut Table, inbox: Inbox<'_>, last: &mut LastHeard, in
                 crate::table::Received { claim, rows: own.as_slice(), since: None }
             }
         };
+        // Rows unchanged since the sender's message we merged last (of the same history, with
+        // no centre of ours moved since) are passed over.
         let moves = table.moves();
-        let after = before.and_then(|t| t.merged).filter(|g| g.moves == moves).map(|g| g.seq);
+        let after = before
+            .and_then(|t| t.merged)
+            .zip(received.since)
+            .filter(|(g, s)| g.history == s.history && g.moves == moves)
+            .map(|(g, _)| g.seq);
         let rows = received.rows;
+        let merged = received.since.map(|s| Merged { history: s.history, seq: s.seq, moves });
         let out = received.claim.map(|claim| {
             let spot = claim
                 .and_then(|c| rows.get(usize::from(c.row)).map(|r| (r, c.since)))
                 .map(|(r, since)| SpotClaim { color: r.color, center: r.center(), since });
             let outcome = match (received.since, after) {
-                (Some(since), Some(after)) => table.merge_changed(rows, since, after),
+                (Some(since), Some(after)) => table.merge_changed(rows, since.rows, after),
                 _ => table.merge(rows),
             };
             (outcome, spot)
         });
-        let seq = m.shared.and_then(|s| s.sender).filter(|_| received.since.is_some()).map(|s| s.seq);
         own.clear();
         last.rows = own;
         match out {
             Some((out, claim)) => {
-                let merged = seq.map(|seq| Merged { seq, moves });
                 last.remember(m.from, LastTable { len, digest, claim, merged });
                 last.claims.push((m.from, claim));
                 heard.added += out.added;

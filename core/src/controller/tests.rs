@@ -1533,3 +1533,23 @@ fn m3_a_receiver_passes_over_the_rows_it_merged_before() {
     assert_eq!(twins.shared.0.passed_over, 9 * 19);
     assert_eq!(twins.alone.0.passed_over, 0);
 }
+
+/// A receiver's record of what it merged belongs to one sender's history: heard again through
+/// another (a new world's, whose ticks start again), every row is merged, none passed over.
+#[test]
+fn m3_a_record_of_one_history_is_never_read_against_another() {
+    let sender = AgentRef { role: Role::Courier, id: 3 };
+    let mut state: Vec<Row> = (0..5).map(|k| green(0.5 * f64::from(k), 1.0, 0, 1)).collect();
+    let mut twins = Twins::new(&[]);
+    let mut first = Delivery { messages: Vec::new(), inbox: vec![vec![0]], histories: crate::world::Histories::new(1) };
+    first.messages = vec![Message { sent: Some((0, 500)), ..Message::new(sender, evolve(&mut state, &[], &[])) }];
+    twins.hear(&first).expect("the same table both ways");
+    // A newer row 2, in a message numbered below the one merged, through another history.
+    let bytes = evolve(&mut state, &[(2, green(1.0, 1.0, 0, 9))], &[]);
+    let mut second =
+        Delivery { messages: Vec::new(), inbox: vec![vec![0]], histories: crate::world::Histories::new(1) };
+    second.messages = vec![Message { sent: Some((0, 3)), ..Message::new(sender, bytes) }];
+    twins.hear(&second).expect("the same table both ways");
+    assert_eq!(twins.shared.0.rows()[2].time, 9, "the newer row was merged");
+    assert_eq!(twins.shared.0.passed_over, 0);
+}
