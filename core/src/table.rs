@@ -1002,7 +1002,7 @@ impl Decoding {
             if let (Some(_), Some(s)) = (claim, sender) {
                 let mut h = s.history.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
                 h.take_in(&rows, s.seq, &mut since);
-                taken = Some((h.id, s.seq));
+                taken = Some((h.id(), s.seq));
             }
             Decoded {
                 claim,
