@@ -617,7 +617,7 @@ impl Table {
         self.moves
     }
 
-    /// [`Table::merge`] of `received`, a sender's table, by a receiver that merged the
+    /// PAPER M3: [`Table::merge`] of `received`, a sender's table, by a receiver that merged the
     /// sender's table of message `after` before and has moved no centre since, that merge
     /// included ([`Table::moves`] now what it was before that merge): the rows unchanged since
     /// that message (`since[i] <= after`, row `i` having held what it holds since message

@@ -594,12 +594,9 @@ impl World {
             // payload be (larger ones are dropped as oversized), up to the largest table there
             // is: with the default cap they never grow.
             spare_messages: (0..n)
-                .map(|_| Message {
-                    from: AgentRef { role: Role::Worker, id: 0 },
-                    bytes: Vec::with_capacity((sc.radio.max_payload_bytes as usize).min(MESSAGE_BUFFER)),
-                    digest: 0,
-                    decoded: Decoding::new(),
-                    sent: None,
+                .map(|_| {
+                    let room = (sc.radio.max_payload_bytes as usize).min(MESSAGE_BUFFER);
+                    Message::new(AgentRef { role: Role::Worker, id: 0 }, Vec::with_capacity(room))
                 })
                 .collect(),
         };
