@@ -880,16 +880,38 @@ impl AgentWait {
         }
     }
 
-    /// Wait for news after `seen`, at most `timeout`; whether there was any.
-    fn wait(&self, seen: u32, timeout: Duration) -> Result<bool, BusError> {
+    /// Wait for news after `seen`, at most `timeout`.
+    fn wait(&self, seen: u32, timeout: Duration) -> Result<Waited, BusError> {
         match self {
             AgentWait::Page(w) => {
-                w.wait_frame(seen, timeout);
-                Ok(w.frame_seq() != seen)
+                let woken = w.wait_frame(seen, timeout);
+                Ok(if w.frame_seq() != seen {
+                    Waited::News
+                } else if woken {
+                    Waited::Early
+                } else {
+                    Waited::Whole
+                })
             }
-            AgentWait::Events(l) => Ok(l.timed_wait(|_| {}, timeout).map_err(ipc("wait for frame"))? > 0),
+            // A listener may return early with nothing: the caller's clock decides.
+            AgentWait::Events(l) => Ok(if l.timed_wait(|_| {}, timeout).map_err(ipc("wait for frame"))? > 0 {
+                Waited::News
+            } else {
+                Waited::Early
+            }),
         }
     }
+}
+
+/// What a wait for a frame ended with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Waited {
+    /// Something came (look for it).
+    News,
+    /// Nothing came in all of the timeout.
+    Whole,
+    /// Nothing came, but the wait ended before its timeout (a signal, a listener's early return).
+    Early,
 }
 
 /// How an agent process is to be woken (tests: an agent served by the events, as an external
@@ -983,7 +1005,10 @@ impl AgentLink {
     /// The next frame, in order; `None` when the world says the run is over. Blocks (never
     /// spins) until it arrives; fails with [`BusError::WorldGone`] when the world has died.
     pub fn next_frame(&mut self) -> Result<Option<Frame>, BusError> {
-        let mut quiet_since = Instant::now();
+        // When the quiet began, if some wait ended early with nothing; a wait that passed its
+        // whole timeout with nothing is quiet enough by itself. So the clock is never read
+        // while frames come (after a context switch it is one more cold page a tick).
+        let mut quiet_since: Option<Instant> = None;
         loop {
             let seen = self.wait.seen();
             let candidate = match self.stash.take() {
@@ -1001,9 +1026,15 @@ impl AgentLink {
                 }
                 continue; // an old frame
             }
-            if self.wait.wait(seen, WORLD_CHECK)? {
-                quiet_since = Instant::now();
-            } else if quiet_since.elapsed() >= WORLD_CHECK {
+            let quiet = match self.wait.wait(seen, WORLD_CHECK)? {
+                Waited::News => {
+                    quiet_since = None;
+                    false
+                }
+                Waited::Whole => true,
+                Waited::Early => quiet_since.get_or_insert_with(Instant::now).elapsed() >= WORLD_CHECK,
+            };
+            if quiet {
                 let gone = match crate::process::world_pid() {
                     Some(pid) => crate::process::pid_ended(pid),
                     None => {
@@ -1015,7 +1046,7 @@ impl AgentLink {
                 if gone {
                     return Err(BusError::WorldGone);
                 }
-                quiet_since = Instant::now();
+                quiet_since = None;
             }
         }
     }
