@@ -1281,3 +1281,39 @@ pub fn serve_agent_as(
     link.send(BYE_TICK, &Action::default())?;
     Ok(AgentEnd::Over)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    #[test]
+    fn a_wait_for_a_frame_tells_news_from_a_whole_quiet_timeout_and_from_an_early_end() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("wake");
+        let world = Wake::create(&path).expect("created");
+        let wait = AgentWait::Page(Wake::open(&path).expect("opened"));
+        let seen = wait.seen();
+        let start = Instant::now();
+        assert_eq!(wait.wait(seen, Duration::from_millis(30)).expect("waited"), Waited::Whole);
+        assert!(start.elapsed() >= Duration::from_millis(30), "the whole timeout passed");
+        // Woken with the word unchanged (as a signal would): early, not quiet enough by itself.
+        let done = AtomicBool::new(false);
+        std::thread::scope(|s| {
+            s.spawn(|| {
+                while !done.load(Ordering::SeqCst) {
+                    world.wake_frame_waiters();
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+            });
+            let start = Instant::now();
+            let got = wait.wait(seen, Duration::from_secs(10)).expect("waited");
+            done.store(true, Ordering::SeqCst);
+            assert_eq!(got, Waited::Early);
+            assert!(start.elapsed() < Duration::from_secs(10));
+        });
+        world.frame_published();
+        assert_eq!(wait.wait(seen, Duration::from_secs(10)).expect("waited"), Waited::News, "a frame since `seen`");
+        assert_eq!(wait.wait(wait.seen(), Duration::from_millis(10)).expect("waited"), Waited::Whole);
+    }
+}

@@ -215,6 +215,13 @@ pub fn barrier_member(path: &Path, parent_gone: impl Fn() -> bool) -> Result<(),
 }
 
 impl Wake {
+    /// Wake the agents waiting on the frame word without bumping it: a spurious wake-up, as a
+    /// signal makes (tests).
+    #[cfg(test)]
+    pub(crate) fn wake_frame_waiters(&self) {
+        futex_wake(self.word(FRAME), i32::MAX);
+    }
+
     /// End the bare barrier: its members leave at their next wake-up.
     pub fn end_barrier(&self) {
         self.word(OVER).store(1, Ordering::SeqCst);
