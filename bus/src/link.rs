@@ -893,12 +893,18 @@ impl AgentWait {
                     Waited::Whole
                 })
             }
-            // A listener may return early with nothing: the caller's clock decides.
-            AgentWait::Events(l) => Ok(if l.timed_wait(|_| {}, timeout).map_err(ipc("wait for frame"))? > 0 {
-                Waited::News
-            } else {
-                Waited::Early
-            }),
+            // A listener may return early with nothing, so the clock tells (this path is an
+            // external controller's, not the lockstep's).
+            AgentWait::Events(l) => {
+                let asleep = Instant::now();
+                Ok(if l.timed_wait(|_| {}, timeout).map_err(ipc("wait for frame"))? > 0 {
+                    Waited::News
+                } else if asleep.elapsed() >= timeout {
+                    Waited::Whole
+                } else {
+                    Waited::Early
+                })
+            }
         }
     }
 }
@@ -1005,9 +1011,10 @@ impl AgentLink {
     /// The next frame, in order; `None` when the world says the run is over. Blocks (never
     /// spins) until it arrives; fails with [`BusError::WorldGone`] when the world has died.
     pub fn next_frame(&mut self) -> Result<Option<Frame>, BusError> {
-        // When the quiet began, if some wait ended early with nothing; a wait that passed its
-        // whole timeout with nothing is quiet enough by itself. So the clock is never read
-        // while frames come (after a context switch it is one more cold page a tick).
+        // A wait that passed its whole timeout with nothing is quiet enough by itself; waits
+        // that end early with nothing (a signal) are timed from the first of them. So the clock
+        // is never read while frames come (after a context switch it is one more cold page a
+        // tick).
         let mut quiet_since: Option<Instant> = None;
         loop {
             let seen = self.wait.seen();
