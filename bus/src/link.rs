@@ -1012,9 +1012,9 @@ impl AgentLink {
     /// spins) until it arrives; fails with [`BusError::WorldGone`] when the world has died.
     pub fn next_frame(&mut self) -> Result<Option<Frame>, BusError> {
         // A wait that passed its whole timeout with nothing is quiet enough by itself; waits
-        // that end early with nothing (a signal) are timed from the first of them. So the clock
-        // is never read while frames come (after a context switch it is one more cold page a
-        // tick).
+        // that end early with nothing (a signal) are timed from the end of the first of them.
+        // So the clock is never read while frames come (after a context switch it is one more
+        // cold page a tick).
         let mut quiet_since: Option<Instant> = None;
         loop {
             let seen = self.wait.seen();
