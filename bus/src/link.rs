@@ -854,6 +854,11 @@ pub struct AgentLink {
     ack: Notifier<Svc>,
     services: Services,
     stash: Option<Frame>,
+    /// Frames received so far (wrapping), to compare with the wake page's frame word, which
+    /// the world bumps by one for each frame it publishes.
+    received: u32,
+    /// How many times [`Self::next_frame`] looked for a frame (an iceoryx2 receive).
+    looks: u64,
     expected: u64,
     /// The protocol version its hello says.
     version: u16,
@@ -878,6 +883,11 @@ impl AgentWait {
             AgentWait::Page(w) => w.frame_seq(),
             AgentWait::Events(_) => 0,
         }
+    }
+
+    /// Does [`Self::seen`] count the frames published (the wake page's frame word)?
+    fn counts_frames(&self) -> bool {
+        matches!(self, AgentWait::Page(_))
     }
 
     /// Wait for news after `seen`, at most `timeout`.
@@ -978,6 +988,8 @@ impl AgentLink {
             ack,
             services,
             stash: None,
+            received: 0,
+            looks: 0,
             expected: 0,
             version: speaking.version,
         };
@@ -999,6 +1011,7 @@ impl AgentLink {
             let seen = link.wait.seen();
             if let Some(sample) = link.frame_sub.receive().map_err(ipc("receive frame"))? {
                 link.stash = Some(Frame { sample });
+                link.received = 1;
                 return Ok(link);
             }
             link.wait.wait(seen, Duration::from_millis(20))?;
@@ -1020,7 +1033,16 @@ impl AgentLink {
             let seen = self.wait.seen();
             let candidate = match self.stash.take() {
                 Some(f) => Some(f),
-                None => self.frame_sub.receive().map_err(ipc("receive frame"))?.map(|sample| Frame { sample }),
+                // As many frames received as the world has announced: any frame not received
+                // yet is one it has not announced, and its bump ends the wait below. So the
+                // look that would find nothing, once a tick, is not made.
+                None if self.wait.counts_frames() && seen == self.received => None,
+                None => {
+                    self.looks += 1;
+                    let got = self.frame_sub.receive().map_err(ipc("receive frame"))?;
+                    self.received = self.received.wrapping_add(u32::from(got.is_some()));
+                    got.map(|sample| Frame { sample })
+                }
             };
             if let Some(f) = candidate {
                 let v = f.view()?;
@@ -1056,6 +1078,12 @@ impl AgentLink {
                 quiet_since = None;
             }
         }
+    }
+
+    /// How many times [`Self::next_frame`] has looked for a frame in iceoryx2. In lockstep on
+    /// the wake page, once per frame: it never looks before the world has announced one.
+    pub fn looks(&self) -> u64 {
+        self.looks
     }
 
     /// Say hello with this protocol's version.

@@ -9,7 +9,8 @@
 //!
 //! The words (each on a cache line of its own, so that answers counted by many agents do not
 //! slow the agents reading the frame word):
-//! - `frame`: bumped by the world after it published a frame; agents wait while it is unchanged.
+//! - `frame`: bumped by one by the world after it published a frame; agents wait while it is
+//!   unchanged, and do not look for a frame while it equals the number they have received.
 //! - `answers`: the answers to the current frame; agents add one after sending their action.
 //! - `target`: how many answers the world waits for (the live agents of the frame). An agent
 //!   whose count reaches it wakes the world; so does every later one, so that a count inflated

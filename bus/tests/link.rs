@@ -1,10 +1,11 @@
 //! The bus between the world and its agents at the edges of its sizing: frames that outgrow
 //! the samples the run started with, and an agent's first action arriving behind hellos the
-//! world has not read yet. The world and the agents are threads of this test, each with its own
-//! iceoryx2 node, doing what `world-server` and `serve_agent` do.
+//! world has not read yet; how often an agent looks for a frame. The world and the agents are
+//! threads of this test, each with its own iceoryx2 node, doing what `world-server` and
+//! `serve_agent` do.
 
 use chapar_bus::frame::{BYE_TICK, FrameParts};
-use chapar_bus::{RunEnv, WorldLink, serve_agent};
+use chapar_bus::{AgentLink, RunEnv, WorldLink, serve_agent};
 use chapar_core::scenario::{AgentRef, Role};
 use chapar_core::world::{Action, Delivery, Message, Sensors};
 use std::sync::mpsc;
@@ -142,4 +143,55 @@ fn an_agents_first_action_is_not_lost_behind_hellos_the_world_has_not_read() {
     let reports: Vec<_> = rx.iter().collect();
     drop(link);
     assert_eq!(reports.len(), 1);
+}
+
+#[test]
+fn an_agent_on_the_wake_page_looks_for_each_frame_once_and_never_before_it_is_announced() {
+    const TICKS: u64 = 40;
+    let run = format!("tlooks{:x}", std::process::id());
+    RunEnv::wipe(&run);
+    let _wiped = Wiped(run.clone());
+    let all = workers(2);
+    let mut link = WorldLink::create(RunEnv::new(&run).expect("run id"), &all).expect("world link");
+    let (tx, rx) = mpsc::channel();
+    let threads: Vec<_> = all
+        .iter()
+        .map(|&me| {
+            let (run, n, tx) = (run.clone(), all.len(), tx.clone());
+            std::thread::spawn(move || {
+                let env = RunEnv::new(&run).expect("run id");
+                let mut agent = AgentLink::connect(env, me, n, Duration::from_secs(30)).expect("connect");
+                let mut frames = 0;
+                while let Some(frame) = agent.next_frame().expect("next frame") {
+                    let tick = frame.view().expect("a frame").tick;
+                    drop(frame);
+                    frames += 1;
+                    agent.send(tick, &Action::default()).expect("send");
+                }
+                agent.send(BYE_TICK, &Action::default()).expect("bye");
+                let _ = tx.send((frames, agent.looks()));
+            })
+        })
+        .collect();
+    drop(tx);
+    assert!(link.wait_for_agents(Duration::from_secs(30), &Vec::new).expect("agents join").is_empty());
+    let n = all.len();
+    let (alive, mut actions, mut got) = (vec![true; n], vec![Action::default(); n], vec![false; n]);
+    for tick in 0..TICKS {
+        let all_sensors: Vec<_> = (0..n).map(|_| sensors(tick)).collect();
+        let parts =
+            FrameParts { tick, over: false, sensors: &all_sensors, alive: &alive, delivery: &Delivery::default() };
+        link.publish(&parts).expect("publish");
+        let c = link.collect(tick, &alive, &mut actions, &mut got, None).expect("collect");
+        assert!(got.iter().all(|&g| g) && c.dead.is_empty() && c.hung.is_empty(), "tick {tick}: every agent answered");
+    }
+    finish(&mut link, TICKS, n, threads);
+    let reports: Vec<_> = rx.iter().collect();
+    drop(link);
+    assert_eq!(reports.len(), n);
+    for (frames, looks) in reports {
+        assert_eq!(frames, TICKS, "every frame read");
+        // Frame 0 came with the handshake; ticks 1.. and the last frame took one look each.
+        assert_eq!(looks, TICKS, "one look per frame after the first, none that found nothing");
+    }
 }
