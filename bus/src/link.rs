@@ -857,7 +857,7 @@ pub struct AgentLink {
     /// Frames received so far (wrapping), to compare with the wake page's frame word, which
     /// the world bumps by one for each frame it publishes.
     received: u32,
-    /// How many times [`Self::next_frame`] looked for a frame (an iceoryx2 receive).
+    /// How many times it looked for a frame (an iceoryx2 receive), the handshake's included.
     looks: u64,
     expected: u64,
     /// The protocol version its hello says.
@@ -1009,12 +1009,20 @@ impl AgentLink {
                 }
             }
             let seen = link.wait.seen();
+            link.looks += 1;
             if let Some(sample) = link.frame_sub.receive().map_err(ipc("receive frame"))? {
                 link.stash = Some(Frame { sample });
                 link.received = 1;
                 return Ok(link);
             }
-            link.wait.wait(seen, Duration::from_millis(20))?;
+            // Asleep until the next hello is due, not on a short poll: a thousand agents
+            // waking every 20 ms while the rest start took the CPU that start-up needs (a
+            // slow start then grew slower, and agents timed out). Frame 0 wakes every agent
+            // at once.
+            let due = last_hello.map_or(Duration::from_millis(20), |t| gap.saturating_sub(t.elapsed()));
+            let nap = due
+                .clamp(Duration::from_millis(1), timeout.saturating_sub(start.elapsed()).max(Duration::from_millis(1)));
+            link.wait.wait(seen, nap)?;
             if start.elapsed() >= timeout {
                 return Err(BusError::Startup { timeout, missing: "the world's first frame".into() });
             }
@@ -1080,8 +1088,9 @@ impl AgentLink {
         }
     }
 
-    /// How many times [`Self::next_frame`] has looked for a frame in iceoryx2. In lockstep on
-    /// the wake page, once per frame: it never looks before the world has announced one.
+    /// How many times this agent has looked for a frame in iceoryx2: during the handshake,
+    /// once per hello (it sleeps until the next one is due); then, in lockstep on the wake
+    /// page, once per frame (it never looks before the world has announced one).
     pub fn looks(&self) -> u64 {
         self.looks
     }

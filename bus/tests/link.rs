@@ -146,7 +146,7 @@ fn an_agents_first_action_is_not_lost_behind_hellos_the_world_has_not_read() {
 }
 
 #[test]
-fn an_agent_on_the_wake_page_looks_for_each_frame_once_and_never_before_it_is_announced() {
+fn an_agent_looks_for_a_frame_once_per_hello_then_once_per_frame_never_before_it_is_announced() {
     const TICKS: u64 = 40;
     let run = format!("tlooks{:x}", std::process::id());
     RunEnv::wipe(&run);
@@ -161,6 +161,7 @@ fn an_agent_on_the_wake_page_looks_for_each_frame_once_and_never_before_it_is_an
             std::thread::spawn(move || {
                 let env = RunEnv::new(&run).expect("run id");
                 let mut agent = AgentLink::connect(env, me, n, Duration::from_secs(30)).expect("connect");
+                let handshake = agent.looks();
                 let mut frames = 0;
                 while let Some(frame) = agent.next_frame().expect("next frame") {
                     let tick = frame.view().expect("a frame").tick;
@@ -169,12 +170,15 @@ fn an_agent_on_the_wake_page_looks_for_each_frame_once_and_never_before_it_is_an
                     agent.send(tick, &Action::default()).expect("send");
                 }
                 agent.send(BYE_TICK, &Action::default()).expect("bye");
-                let _ = tx.send((frames, agent.looks()));
+                let _ = tx.send((frames, handshake, agent.looks() - handshake));
             })
         })
         .collect();
     drop(tx);
     assert!(link.wait_for_agents(Duration::from_secs(30), &Vec::new).expect("agents join").is_empty());
+    // A slow start: frame 0 a second after the hellos. Meanwhile each agent says hello at 0,
+    // 40, 120, 280, 600 and 920 ms (the gap doubling to 320 ms) and sleeps in between.
+    std::thread::sleep(Duration::from_secs(1));
     let n = all.len();
     let (alive, mut actions, mut got) = (vec![true; n], vec![Action::default(); n], vec![false; n]);
     for tick in 0..TICKS {
@@ -189,9 +193,12 @@ fn an_agent_on_the_wake_page_looks_for_each_frame_once_and_never_before_it_is_an
     let reports: Vec<_> = rx.iter().collect();
     drop(link);
     assert_eq!(reports.len(), n);
-    for (frames, looks) in reports {
+    for (frames, handshake, after) in reports {
         assert_eq!(frames, TICKS, "every frame read");
-        // Frame 0 came with the handshake; ticks 1.. and the last frame took one look each.
-        assert_eq!(looks, TICKS, "one look per frame after the first, none that found nothing");
+        // The handshake, which found frame 0: one look per hello, about seven (with a 20 ms
+        // poll it was fifty).
+        assert!((1..=12).contains(&handshake), "{handshake} looks in a one-second handshake");
+        // Ticks 1.. and the last frame: one look each, none that found nothing.
+        assert_eq!(after, TICKS, "one look per frame after the first");
     }
 }
