@@ -14,6 +14,7 @@ import os
 import random
 import struct
 import sys
+import time
 
 import iceoryx2 as iox2
 
@@ -131,13 +132,14 @@ class Link:
 
     def first_frame(self):
         """Say hello, repeated with a growing gap, until the world's first frame arrives."""
-        gap, waited = 0.02, 1.0
+        gap, last = 0.02, None
         while True:
-            if waited >= gap and self.world_publishes():
+            if (last is None or time.monotonic() - last >= gap) and self.world_publishes():
                 self.send(struct.pack("<QIHH", HELLO_TICK, HELLO_MAGIC, PROTOCOL, 0))
-                gap, waited = min(gap * 2, 0.32), 0.0
-            self.tick.timed_wait(iox2.Duration.from_millis(20))
-            waited += 0.02
+                gap, last = min(gap * 2, 0.32), time.monotonic()
+            # Asleep until the next hello is due (frame 0's tick event wakes it): no polling.
+            due = 0.02 if last is None else gap - (time.monotonic() - last)
+            self.tick.timed_wait(iox2.Duration.from_millis(max(1, int(due * 1000))))
             frame = self.receive()
             if frame is not None:
                 return frame
