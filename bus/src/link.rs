@@ -1089,8 +1089,9 @@ impl AgentLink {
     }
 
     /// How many times this agent has looked for a frame in iceoryx2: during the handshake,
-    /// once per hello (it sleeps until the next one is due); then, in lockstep on the wake
-    /// page, once per frame (it never looks before the world has announced one).
+    /// once per hello and once more for frame 0 (it sleeps until the next hello is due; every
+    /// 20 ms while the world's frame publisher is not there yet); then, in lockstep on the
+    /// wake page, once per frame (it never looks before the world has announced one).
     pub fn looks(&self) -> u64 {
         self.looks
     }

@@ -10,7 +10,7 @@ use chapar_core::scenario::{AgentRef, Role};
 use chapar_core::world::{Action, Delivery, Message, Sensors};
 use std::sync::mpsc;
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// Removes the run's iceoryx2 files when dropped, a failed assertion included.
 struct Wiped(String);
@@ -160,7 +160,9 @@ fn an_agent_looks_for_a_frame_once_per_hello_then_once_per_frame_never_before_it
             let (run, n, tx) = (run.clone(), all.len(), tx.clone());
             std::thread::spawn(move || {
                 let env = RunEnv::new(&run).expect("run id");
+                let start = Instant::now();
                 let mut agent = AgentLink::connect(env, me, n, Duration::from_secs(30)).expect("connect");
+                let took = start.elapsed();
                 let handshake = agent.looks();
                 let mut frames = 0;
                 while let Some(frame) = agent.next_frame().expect("next frame") {
@@ -170,7 +172,7 @@ fn an_agent_looks_for_a_frame_once_per_hello_then_once_per_frame_never_before_it
                     agent.send(tick, &Action::default()).expect("send");
                 }
                 agent.send(BYE_TICK, &Action::default()).expect("bye");
-                let _ = tx.send((frames, handshake, agent.looks() - handshake));
+                let _ = tx.send((frames, took, handshake, agent.looks() - handshake));
             })
         })
         .collect();
@@ -193,11 +195,13 @@ fn an_agent_looks_for_a_frame_once_per_hello_then_once_per_frame_never_before_it
     let reports: Vec<_> = rx.iter().collect();
     drop(link);
     assert_eq!(reports.len(), n);
-    for (frames, handshake, after) in reports {
+    for (frames, took, handshake, after) in reports {
         assert_eq!(frames, TICKS, "every frame read");
-        // The handshake, which found frame 0: one look per hello, about seven (with a 20 ms
-        // poll it was fifty).
-        assert!((1..=12).contains(&handshake), "{handshake} looks in a one-second handshake");
+        // The handshake, which found frame 0: one look per hello and one for frame 0, about
+        // seven in a second (a 20 ms poll made fifty). Hellos in `took`: six in the first
+        // 920 ms, then one every 320 ms; two looks to spare.
+        let hellos = 6 + took.as_millis() as u64 / 320;
+        assert!((1..=hellos + 3).contains(&handshake), "{handshake} looks in a handshake of {took:?}");
         // Ticks 1.. and the last frame: one look each, none that found nothing.
         assert_eq!(after, TICKS, "one look per frame after the first");
     }

@@ -10,6 +10,7 @@ is in this file: the services, the hello, the frame and action layouts, the tabl
 """
 
 import ctypes
+import math
 import os
 import random
 import struct
@@ -139,7 +140,7 @@ class Link:
                 gap, last = min(gap * 2, 0.32), time.monotonic()
             # Asleep until the next hello is due (frame 0's tick event wakes it): no polling.
             due = 0.02 if last is None else gap - (time.monotonic() - last)
-            self.tick.timed_wait(iox2.Duration.from_millis(max(1, int(due * 1000))))
+            self.tick.timed_wait(iox2.Duration.from_millis(max(1, math.ceil(due * 1000))))
             frame = self.receive()
             if frame is not None:
                 return frame
