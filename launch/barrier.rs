@@ -4,13 +4,22 @@
 //! system call, each answers by counting, the last one wakes the master. No frames, no
 //! iceoryx2, no physics, no controllers: the multi-process and floor rows are reported as
 //! ratios to it.
+//!
+//! With `ports` (mode `ports`), the same barrier over a run's iceoryx2 services: before each
+//! bump the master sends a frame (its tick, 8 bytes) and every member, woken, receives it and
+//! sends an action (the tick again) before it counts; the master receives the N actions after
+//! the count, as the world-server does (`chapar_bus::bare`). That is the least the zero-copy
+//! carrier of every frame and action costs, with nothing of ours around it.
 
+use std::os::unix::process::CommandExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow};
 
+use chapar_bus::RunEnv;
+use chapar_bus::bare::BareWorld;
 use chapar_bus::wake::Wake;
 use chapar_core::metrics::Perf;
 
@@ -22,9 +31,11 @@ pub struct Measured {
     pub startup_s: f64,
 }
 
-/// The members, killed and reaped however the measurement ends, and the page removed.
+/// The members, killed and reaped however the measurement ends, and the page removed (with
+/// `ports`, the run's services too).
 struct Members {
     page: PathBuf,
+    run: Option<String>,
     children: Vec<Child>,
 }
 
@@ -35,28 +46,45 @@ impl Drop for Members {
             let _ = c.wait();
         }
         let _ = std::fs::remove_file(&self.page);
+        if let Some(run) = &self.run {
+            RunEnv::wipe(run);
+        }
     }
 }
 
 impl Members {
-    /// Wait until `n` answers are counted; fails when a member has ended or `timeout` passed.
-    fn wait_count(&mut self, page: &Wake, n: u32, timeout: Duration) -> anyhow::Result<()> {
-        let start = Instant::now();
-        let mut checked = start;
+    /// Wait until `done` says the tick is over (given the answers counted, read before it is
+    /// asked), sleeping on the count between asks; fails when a member has ended or `timeout`
+    /// passed with no answer. The members are checked after 20 ms without a new answer only
+    /// (with a thousand members, checking each of them on every 20 ms of a long tick would be
+    /// the master's own cost, not the barrier's).
+    fn wait(
+        &mut self,
+        page: &Wake,
+        timeout: Duration,
+        mut done: impl FnMut(u32) -> anyhow::Result<bool>,
+    ) -> anyhow::Result<()> {
+        let mut last = page.answers();
+        let mut news = Instant::now();
+        let mut checked = news;
         loop {
             let seen = page.answers();
-            if seen >= n {
+            if done(seen)? {
                 return Ok(());
             }
-            if checked.elapsed() >= Duration::from_millis(20) {
+            if seen != last {
+                last = seen;
+                news = Instant::now();
+                checked = news;
+            } else if checked.elapsed() >= Duration::from_millis(20) {
                 checked = Instant::now();
                 for (i, c) in self.children.iter_mut().enumerate() {
                     if let Some(status) = c.try_wait().context("barrier member")? {
-                        return Err(anyhow!("barrier member {i} ended ({status}) with {seen} of {n} answers"));
+                        return Err(anyhow!("barrier member {i} ended ({status}) with {seen} answers"));
                     }
                 }
-                if start.elapsed() >= timeout {
-                    return Err(anyhow!("barrier: {seen} of {n} answers after {timeout:?}"));
+                if news.elapsed() >= timeout {
+                    return Err(anyhow!("barrier: {seen} answers, none new for {timeout:?}"));
                 }
             }
             page.wait_answers(seen, Duration::from_millis(20));
@@ -64,29 +92,66 @@ impl Members {
     }
 }
 
-/// Measure `ticks` barrier ticks over `n` member processes.
-pub fn measure(n: usize, ticks: u64) -> anyhow::Result<Measured> {
+/// Measure `ticks` barrier ticks over `n` member processes; with `ports`, each carrying a
+/// frame and an action over iceoryx2 (the module docs).
+pub fn measure(n: usize, ticks: u64, ports: bool) -> anyhow::Result<Measured> {
     let target = u32::try_from(n).context("barrier: too many members")?;
-    let page_path = PathBuf::from(format!("/dev/shm/chapar-barrier-{}", std::process::id()));
+    let (page_path, run) = if ports {
+        let run = format!("bare{}", std::process::id());
+        RunEnv::wipe(&run);
+        (RunEnv::new(&run)?.wake_path(), Some(run))
+    } else {
+        (PathBuf::from(format!("/dev/shm/chapar-barrier-{}", std::process::id())), None)
+    };
     let _ = std::fs::remove_file(&page_path);
     let page = Wake::create(&page_path)?;
-    let mut members = Members { page: page_path.clone(), children: Vec::with_capacity(n) };
+    let mut members = Members { page: page_path.clone(), run: run.clone(), children: Vec::with_capacity(n) };
+    // Every service exists before a member starts (as in a run: none of them creates one).
+    let world = match &run {
+        Some(run) => Some(BareWorld::create(&RunEnv::new(run)?, n)?),
+        None => None,
+    };
     page.begin_frame(target);
     let exe = std::env::current_exe().context("cannot locate the chapar executable")?;
     let start = Instant::now();
-    for _ in 0..n {
-        members.children.push(spawn(&exe, &page_path)?);
+    for i in 0..n {
+        members.children.push(spawn(&exe, &page_path, run.as_deref().map(|r| (r, i, n)))?);
     }
-    members.wait_count(&page, target, Duration::from_secs(120))?;
+    members.wait(&page, Duration::from_secs(120), |seen| Ok(seen >= target))?;
+    if let Some(w) = &world {
+        w.connect()?;
+    }
     let startup_s = start.elapsed().as_secs_f64();
     let mut tick_us = Vec::with_capacity(usize::try_from(ticks).unwrap_or(0));
-    let loop_start = Instant::now();
-    for _ in 0..ticks {
+    let mut pending = Vec::with_capacity(n);
+    // Tick 0 is not timed: with ports, it is where the master and the members map each
+    // other's segments (a run does that in its handshake, before its first timed tick).
+    let mut loop_start = Instant::now();
+    for tick in 0..=ticks {
         let t = Instant::now();
         page.begin_frame(target);
+        if let Some(w) = &world {
+            w.send(tick)?;
+        }
         page.frame_published();
-        members.wait_count(&page, target, Duration::from_secs(10))?;
-        tick_us.push(t.elapsed().as_secs_f64() * 1e6);
+        match &world {
+            // The tick is over when every action is in, received as they come, as the
+            // world-server's collect does (the count only says when to look).
+            Some(w) => {
+                pending.clear();
+                pending.extend(0..n);
+                members.wait(&page, Duration::from_secs(10), |_| {
+                    w.receive(tick, &mut pending)?;
+                    Ok(pending.is_empty())
+                })?;
+            }
+            None => members.wait(&page, Duration::from_secs(10), |seen| Ok(seen >= target))?,
+        }
+        if tick == 0 {
+            loop_start = Instant::now();
+        } else {
+            tick_us.push(t.elapsed().as_secs_f64() * 1e6);
+        }
     }
     let wall_s = loop_start.elapsed().as_secs_f64();
     page.end_barrier();
@@ -100,23 +165,32 @@ pub fn measure(n: usize, ticks: u64) -> anyhow::Result<Measured> {
     Ok(Measured { perf: Perf::from_ticks(wall_s, ticks, &mut tick_us), startup_s })
 }
 
-fn spawn(exe: &Path, page: &Path) -> anyhow::Result<Child> {
-    Command::new(exe)
-        .arg("barrier-member")
-        .arg(page)
-        .env("CHAPAR_PARENT_PID", std::process::id().to_string())
+/// Start a member; with `ports` = (run, index, members), one that carries frames and actions.
+fn spawn(exe: &Path, page: &Path, ports: Option<(&str, usize, usize)>) -> anyhow::Result<Child> {
+    let mut cmd = Command::new(exe);
+    cmd.arg("barrier-member").arg(page);
+    if let Some((run, index, members)) = ports {
+        cmd.args(["--run", run, "--index", &index.to_string(), "--members", &members.to_string()]);
+    }
+    cmd.env("CHAPAR_PARENT_PID", std::process::id().to_string())
+        .process_group(0)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .spawn()
         .context("start a barrier member")
 }
 
-/// The hidden `chapar barrier-member PAGE`: one member, until the master ends the barrier or
-/// dies.
-pub fn member(page: &Path) -> Result<(), crate::Failure> {
-    chapar_bus::process::die_with_parent();
-    chapar_bus::wake::barrier_member(page, chapar_bus::process::parent_gone)
-        .map_err(|e| crate::Failure::Runtime(e.into()))
+/// The hidden `chapar barrier-member PAGE [--run RUN --index I --members N]`: one member,
+/// until the master ends the barrier or dies; with a run, one of the `ports` row (its page is
+/// the run's, PAGE is not read).
+pub fn member(page: &Path, ports: Option<(&str, usize, usize)>) -> Result<(), crate::Failure> {
+    use chapar_bus::process::{die_with_parent, parent_gone};
+    die_with_parent();
+    match ports {
+        Some((run, index, members)) => chapar_bus::bare::bare_member(run, index, members, parent_gone)
+            .map_err(|e| crate::Failure::Runtime(e.into())),
+        None => chapar_bus::wake::barrier_member(page, parent_gone).map_err(|e| crate::Failure::Runtime(e.into())),
+    }
 }
 
 #[cfg(test)]

@@ -9,7 +9,11 @@
 //! - `barrier`: the physical limit: as many bare processes as the run has agents, woken each
 //!   tick through one futex word and counting their answers into another, nothing else
 //!   (`barrier.rs`), so `multi-process / barrier` is the whole tick as a multiple of what
-//!   waking N processes costs on this machine.
+//!   waking N processes costs on this machine;
+//! - `ports`: that barrier carrying, each tick, a frame of 8 bytes to every process and an
+//!   action of 8 bytes back from each over the run's iceoryx2 services and ports, nothing else,
+//!   so `ports / barrier` is what the zero-copy carrier itself costs and `floor / ports` what
+//!   our link, frames and decoding add.
 //!
 //! The arena and the spots scale with the number of workers (constant density): for N workers
 //! the arena is 3·√(N/10) m square with 6·N/10 spots (the paper's 3 x 3 m and 6 spots at N = 10),
@@ -41,9 +45,10 @@ pub struct BenchArgs {
     #[arg(long, default_value = "decentralized", value_parser = |s: &str| s.parse::<Method>(), long_help = crate::run::method_help())]
     pub method: Method,
     /// Modes to measure, comma-separated: multi-process, in-process, floor (the same processes
-    /// and lockstep, nothing computed), barrier (the bare wake-up of as many processes), record
+    /// and lockstep, nothing computed), barrier (the bare wake-up of as many processes), ports
+    /// (the barrier carrying a frame and the actions over iceoryx2, nothing else), record
     /// (multi-process writing an MCAP file), threads (in process on --threads threads).
-    #[arg(long, value_delimiter = ',', default_value = "multi-process,in-process,floor,barrier")]
+    #[arg(long, value_delimiter = ',', default_value = "multi-process,in-process,floor,barrier,ports")]
     pub modes: Vec<String>,
     /// Threads of the `threads` mode (default: this machine's cores).
     #[arg(long, value_parser = crate::args::threads, allow_negative_numbers = true)]
@@ -146,15 +151,16 @@ fn row(workers: u32, r: &RunResult, agents: usize, mode: &str, threads: usize) -
     }
 }
 
-const MODES: [&str; 6] = ["multi-process", "in-process", "floor", "barrier", "record", "threads"];
+const MODES: [&str; 7] = ["multi-process", "in-process", "floor", "barrier", "ports", "record", "threads"];
 
-fn barrier_row(workers: u32, agents: usize, method: Method, ticks: u64) -> Result<Row, Failure> {
-    let m = crate::barrier::measure(agents, ticks).map_err(Failure::Runtime)?;
+/// The `barrier` row, or with `ports` the `ports` row.
+fn barrier_row(workers: u32, agents: usize, method: Method, ticks: u64, ports: bool) -> Result<Row, Failure> {
+    let m = crate::barrier::measure(agents, ticks, ports).map_err(Failure::Runtime)?;
     Ok(Row {
         workers,
         agents,
         method,
-        mode: "barrier".into(),
+        mode: if ports { "ports" } else { "barrier" }.into(),
         threads: 1,
         ticks,
         ticks_per_s: m.perf.ticks_per_s,
@@ -251,8 +257,8 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
                 rows.push(r);
                 continue;
             }
-            if mode == "barrier" {
-                let r = barrier_row(n, agents, args.method, args.ticks)?;
+            if mode == "barrier" || mode == "ports" {
+                let r = barrier_row(n, agents, args.method, args.ticks, mode == "ports")?;
                 print_row(&r, args.json)?;
                 rows.push(r);
                 continue;
@@ -308,11 +314,14 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
                 );
             }
             if let Some(b) = get("barrier") {
-                for m in ["multi-process", "floor"] {
+                for m in ["multi-process", "floor", "ports"] {
                     if let Some(t) = get(m) {
                         println!("{n} workers: {m} tick / barrier tick (p50) = {:.2}", t / b.max(1e-9));
                     }
                 }
+            }
+            if let (Some(fl), Some(p)) = (get("floor"), get("ports")) {
+                println!("{n} workers: floor tick / ports tick (p50) = {:.2}", fl / p.max(1e-9));
             }
         }
     }

@@ -10,6 +10,7 @@
 //!   end ([`AgentLink`]): handshake, lockstep, blocking waits, dead-node detection and cleanup.
 //! - [`wake`]: the lockstep wake-up, one futex word the world bumps and one the agents count
 //!   their answers into.
+//! - [`bare`]: the run's ports with nothing of ours around them (`chapar bench`'s `ports` row).
 //! - [`host_wire`]: the messages and keys between the world's machine and the hosts.
 //! - [`hosts`]: a hosts file (`--hosts`): which machines lend agents, their credentials, and
 //!   which agent runs where.
@@ -18,6 +19,7 @@
 //! - [`behaviour`]: what an agent process does with its frames (its controller, or a test hook).
 
 pub mod agent;
+pub mod bare;
 pub mod behaviour;
 pub mod frame;
 pub mod host_wire;

@@ -48,7 +48,7 @@ use crate::frame::{
 };
 use crate::wake::{Wake, WakeError};
 
-type Svc = ipc::Service;
+pub(crate) type Svc = ipc::Service;
 
 /// How long the world waits without news before it checks which agents are still alive.
 pub const LIVENESS_CHECK: Duration = Duration::from_millis(20);
@@ -58,7 +58,7 @@ pub const STARTUP_CHECK: Duration = Duration::from_millis(200);
 pub const REPLY_DEADLINE: Duration = Duration::from_secs(10);
 /// How long an agent waits for a frame before it checks that the world is still there.
 pub const WORLD_CHECK: Duration = Duration::from_millis(200);
-const WORLD_NODE: &str = "world";
+pub(crate) const WORLD_NODE: &str = "world";
 const BUFFER: usize = 4;
 
 #[derive(Debug, thiserror::Error)]
@@ -79,7 +79,7 @@ pub enum BusError {
     Wake(#[from] WakeError),
 }
 
-fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> BusError {
+pub(crate) fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> BusError {
     move |e| BusError::Ipc(format!("{what}: {e:?}"))
 }
 
@@ -212,7 +212,7 @@ impl RunEnv {
         ServiceName::new(&format!("chapar/{}/{tail}", self.run_id)).map_err(ipc("service name"))
     }
 
-    fn node(&self, name: &str) -> Result<Node<Svc>, BusError> {
+    pub(crate) fn node(&self, name: &str) -> Result<Node<Svc>, BusError> {
         NodeBuilder::new()
             .name(&NodeName::new(name).map_err(ipc("node name"))?)
             .config(&self.config)
@@ -260,8 +260,8 @@ pub fn node_name(agent: AgentRef) -> String {
     agent.to_string()
 }
 
-struct Services {
-    frame: PubSubFactory<Svc, [u8], ()>,
+pub(crate) struct Services {
+    pub(crate) frame: PubSubFactory<Svc, [u8], ()>,
     tick: iceoryx2::service::port_factory::event::PortFactory<Svc>,
     ack: iceoryx2::service::port_factory::event::PortFactory<Svc>,
 }
@@ -315,7 +315,7 @@ fn event(
 /// Read-only observers of the frames (viewers, tests) a run admits besides its agents.
 pub const OBSERVERS: usize = 2;
 
-fn services(env: &RunEnv, node: &Node<Svc>, agents: usize) -> Result<Services, BusError> {
+pub(crate) fn services(env: &RunEnv, node: &Node<Svc>, agents: usize) -> Result<Services, BusError> {
     let nodes = agents + 1 + OBSERVERS;
     Ok(Services {
         // Two publishers: the world's, and for a moment the one that takes over when a frame
@@ -334,7 +334,10 @@ fn services(env: &RunEnv, node: &Node<Svc>, agents: usize) -> Result<Services, B
 /// agents, 2.7 GB of touched shared memory, quadratic in the swarm; fixed, it is a byte per
 /// sample. The segment's size is virtual (a sparse file): samples are reused last-in first-out,
 /// so only the few in flight are ever touched.
-fn frame_publisher(frame: &PubSubFactory<Svc, [u8], ()>, cap: usize) -> Result<Publisher<Svc, [u8], ()>, BusError> {
+pub(crate) fn frame_publisher(
+    frame: &PubSubFactory<Svc, [u8], ()>,
+    cap: usize,
+) -> Result<Publisher<Svc, [u8], ()>, BusError> {
     frame
         .publisher_builder()
         .initial_max_slice_len(cap)
@@ -346,7 +349,7 @@ fn frame_publisher(frame: &PubSubFactory<Svc, [u8], ()>, cap: usize) -> Result<P
 
 /// The frame samples a run starts with: room for twice the header and agent records (the
 /// messages of a tick rarely outweigh them), at least 64 KiB.
-fn initial_frame_capacity(agents: usize) -> usize {
+pub(crate) fn initial_frame_capacity(agents: usize) -> usize {
     (2 * (frame::HEADER + agents * frame::AGENT_REC)).next_power_of_two().max(64 * 1024)
 }
 
@@ -359,7 +362,11 @@ fn action_service(env: &RunEnv, node: &Node<Svc>, agent: AgentRef) -> Result<Pub
 }
 
 /// An agent's action publisher (ours, or a stand-in's for an agent on another host).
-fn action_publisher(env: &RunEnv, node: &Node<Svc>, agent: AgentRef) -> Result<Publisher<Svc, [u8], ()>, BusError> {
+pub(crate) fn action_publisher(
+    env: &RunEnv,
+    node: &Node<Svc>,
+    agent: AgentRef,
+) -> Result<Publisher<Svc, [u8], ()>, BusError> {
     action_service(env, node, agent)?
         .publisher_builder()
         .initial_max_slice_len(8 * 1024)
@@ -367,6 +374,24 @@ fn action_publisher(env: &RunEnv, node: &Node<Svc>, agent: AgentRef) -> Result<P
         .backpressure_strategy(BackpressureStrategy::DiscardData)
         .create()
         .map_err(ipc("action publisher"))
+}
+
+/// The world's subscriber to an agent's actions.
+pub(crate) fn action_subscriber(
+    env: &RunEnv,
+    node: &Node<Svc>,
+    agent: AgentRef,
+) -> Result<Subscriber<Svc, [u8], ()>, BusError> {
+    action_service(env, node, agent)?
+        .subscriber_builder()
+        .buffer_size(BUFFER)
+        .create()
+        .map_err(ipc("action subscriber"))
+}
+
+/// An agent's subscriber to the frames.
+pub(crate) fn frame_subscriber(services: &Services) -> Result<Subscriber<Svc, [u8], ()>, BusError> {
+    services.frame.subscriber_builder().buffer_size(BUFFER).create().map_err(ipc("frame subscriber"))
 }
 
 /// Say hello on `action_pub` (protocol `version`, `flags`) and tell the world by `ack`.
@@ -462,8 +487,7 @@ impl WorldLink {
         let wake = Wake::create(&env.wake_path())?;
         let mut actions = Vec::with_capacity(agents.len());
         for &a in agents {
-            let svc = action_service(&env, &node, a)?;
-            actions.push(svc.subscriber_builder().buffer_size(BUFFER).create().map_err(ipc("action subscriber"))?);
+            actions.push(action_subscriber(&env, &node, a)?);
         }
         Ok(WorldLink {
             env,
@@ -969,8 +993,7 @@ impl AgentLink {
     ) -> Result<Self, BusError> {
         let node = env.node(&node_name(me))?;
         let services = services(&env, &node, agents)?;
-        let frame_sub =
-            services.frame.subscriber_builder().buffer_size(BUFFER).create().map_err(ipc("frame subscriber"))?;
+        let frame_sub = frame_subscriber(&services)?;
         let wait = match speaking.by {
             WakeBy::Page => AgentWait::Page(Wake::open(&env.wake_path())?),
             WakeBy::Events => {

@@ -197,20 +197,34 @@ impl Wake {
 /// frames, no iceoryx2). Joins by counting once, then answers every bump of the frame word by
 /// counting, until the over word is set; gives up if `parent_gone` says its master is gone.
 pub fn barrier_member(path: &Path, parent_gone: impl Fn() -> bool) -> Result<(), WakeError> {
-    let w = Wake::open(path)?;
+    serve_barrier(&Wake::open(path)?, parent_gone, || Ok(()))
+}
+
+/// [`barrier_member`] on an open page, with `each` done on every bump before the answer is
+/// counted (the `ports` row's members carry a frame and an action there: `link::bare_member`).
+pub fn serve_barrier<E: From<WakeError>>(
+    w: &Wake,
+    parent_gone: impl Fn() -> bool,
+    mut each: impl FnMut() -> Result<(), E>,
+) -> Result<(), E> {
     // The frame word before joining: the master bumps it only once every member has joined.
     let mut seen = w.frame_seq();
     w.answered();
     loop {
         let now = w.frame_seq();
-        if w.word(OVER).load(Ordering::SeqCst) != 0 || parent_gone() {
+        if w.word(OVER).load(Ordering::SeqCst) != 0 {
             return Ok(());
         }
         if now == seen {
-            w.wait_frame(seen, Duration::from_millis(200));
+            // The master is asked after a whole quiet wait only (a system call; an agent of a
+            // run asks nothing while frames come, and dies with its launcher by itself).
+            if !w.wait_frame(seen, Duration::from_millis(200)) && parent_gone() {
+                return Ok(());
+            }
             continue;
         }
         seen = now;
+        each()?;
         w.answered();
     }
 }

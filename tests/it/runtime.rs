@@ -173,16 +173,26 @@ fn bench_yields_a_row_per_mode() {
     let _serial = serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let stem = dir.path().join("cost");
-    let o = output(chapar().args(["bench", "--robots", "4", "--ticks", "200", "--json", "--figure"]).arg(&stem));
+    let child = chapar()
+        .args(["bench", "--robots", "4", "--ticks", "200", "--json", "--figure"])
+        .arg(&stem)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("chapar starts");
+    let bare = format!("bare{}", child.id());
+    let o = child.wait_with_output().expect("chapar finishes");
     assert!(o.status.success(), "{}", stderr(&o));
     let png = image::open(stem.with_extension("png")).expect("the figure is a PNG");
     assert!(png.width() > 100 && png.height() > 100);
     assert!(std::fs::metadata(stem.with_extension("svg")).is_ok_and(|m| m.len() > 0));
     let rows: Vec<Value> = stdout(&o).lines().map(|l| serde_json::from_str(l).expect("a JSON row")).collect();
     let modes: Vec<&str> = rows.iter().filter_map(|r| r["mode"].as_str()).collect();
-    assert_eq!(modes, vec!["multi-process", "in-process", "floor", "barrier"]);
-    // The barrier has as many processes as the run has agents, and leaves none behind.
+    assert_eq!(modes, vec!["multi-process", "in-process", "floor", "barrier", "ports"]);
+    // The barrier and the ports have as many processes as the run has agents, and leave none
+    // behind, nor a page or an iceoryx2 file (the ports' run is `bare` and the bench's pid).
     assert_eq!(rows[3]["agents"], rows[0]["agents"]);
+    assert_eq!(rows[4]["agents"], rows[0]["agents"]);
     assert!(processes_with("barrier-member").is_empty(), "{:?}", processes_with("barrier-member"));
     let pages: Vec<_> = std::fs::read_dir("/dev/shm")
         .into_iter()
@@ -191,6 +201,7 @@ fn bench_yields_a_row_per_mode() {
         .filter(|e| e.file_name().to_string_lossy().starts_with("chapar-barrier-"))
         .collect();
     assert!(pages.is_empty(), "{pages:?}");
+    assert!(leftovers(&bare).is_empty(), "{:?}", leftovers(&bare));
     for r in &rows {
         assert_eq!(r["ticks"], 200, "{r}");
         assert_eq!(r["workers"], 4);
@@ -199,7 +210,7 @@ fn bench_yields_a_row_per_mode() {
         }
         assert!(r["tick_p99_us"].as_f64() >= r["tick_p50_us"].as_f64());
     }
-    for r in rows.iter().filter(|r| r["mode"] != "in-process" && r["mode"] != "barrier") {
+    for r in rows.iter().filter(|r| !["in-process", "barrier", "ports"].contains(&r["mode"].as_str().unwrap_or(""))) {
         assert!(r["agent_pss_mb"].as_f64().is_some_and(|v| v > 0.0), "memory sampled: {r}");
         // The run's shared memory: the wake page and iceoryx2's files, a few MB for a handful
         // of agents (the sparse frame segment counts what it holds, not its size).
