@@ -198,6 +198,24 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_member_that_ended_fails_the_wait_once_no_answer_came_for_20_ms() {
+        let path = PathBuf::from(format!("/dev/shm/chapar-barrier-test-ended-{}", std::process::id()));
+        let _ = std::fs::remove_file(&path);
+        let page = Wake::create(&path).expect("page");
+        page.begin_frame(1);
+        // A "member" that ends at once and never answers.
+        let child = Command::new("true").spawn().expect("true starts");
+        let mut members = Members { page: path.clone(), run: None, children: vec![child] };
+        let start = Instant::now();
+        let err = members.wait(&page, Duration::from_secs(10), |seen| Ok(seen >= 1)).expect_err("it ended");
+        assert!(err.to_string().contains("barrier member 0 ended"), "{err}");
+        assert!(start.elapsed() < Duration::from_secs(5), "found after {:?}", start.elapsed());
+        // An answer counted ends the wait, whoever ended.
+        page.answered();
+        members.wait(&page, Duration::from_secs(10), |seen| Ok(seen >= 1)).expect("answered");
+    }
+
+    #[test]
     fn a_barrier_member_counts_each_bump_once_and_leaves_when_it_is_over() {
         // A member in a thread of this process (the page is the same whoever maps it).
         let path = PathBuf::from(format!("/dev/shm/chapar-barrier-test-{}", std::process::id()));
