@@ -7,9 +7,10 @@
 //!
 //! With `ports` (mode `ports`), the same barrier over a run's iceoryx2 services: before each
 //! bump the master sends a frame (its tick, 8 bytes) and every member, woken, receives it and
-//! sends an action (the tick again) before it counts; the master receives the N actions after
-//! the count, as the world-server does (`chapar_bus::bare`). That is the least the zero-copy
-//! carrier of every frame and action costs, with nothing of ours around it.
+//! sends an action (the tick again) before it counts; the master receives the actions each time
+//! it wakes (at the last count, or after 20 ms), and the tick is over when all are in, as the
+//! world-server's collect decides it (`chapar_bus::bare`). That is iceoryx2's carriage of every
+//! frame and action with nothing of ours around it.
 
 use std::os::unix::process::CommandExt as _;
 use std::path::{Path, PathBuf};
@@ -96,21 +97,24 @@ impl Members {
 /// frame and an action over iceoryx2 (the module docs).
 pub fn measure(n: usize, ticks: u64, ports: bool) -> anyhow::Result<Measured> {
     let target = u32::try_from(n).context("barrier: too many members")?;
-    let (page_path, run) = if ports {
-        let run = format!("bare{}", std::process::id());
-        RunEnv::wipe(&run);
-        (RunEnv::new(&run)?.wake_path(), Some(run))
-    } else {
-        (PathBuf::from(format!("/dev/shm/chapar-barrier-{}", std::process::id())), None)
+    let run = ports.then(|| format!("bare{}", std::process::id()));
+    let page_path = match &run {
+        Some(run) => RunEnv::wake_path_of(run),
+        None => PathBuf::from(format!("/dev/shm/chapar-barrier-{}", std::process::id())),
+    };
+    // The guard first, so that whatever fails below leaves nothing behind.
+    let mut members = Members { page: page_path.clone(), run: run.clone(), children: Vec::with_capacity(n) };
+    let env = match &run {
+        Some(run) => {
+            RunEnv::wipe(run);
+            Some(RunEnv::new(run)?)
+        }
+        None => None,
     };
     let _ = std::fs::remove_file(&page_path);
     let page = Wake::create(&page_path)?;
-    let mut members = Members { page: page_path.clone(), run: run.clone(), children: Vec::with_capacity(n) };
     // Every service exists before a member starts (as in a run: none of them creates one).
-    let world = match &run {
-        Some(run) => Some(BareWorld::create(&RunEnv::new(run)?, n)?),
-        None => None,
-    };
+    let world = env.as_ref().map(|env| BareWorld::create(env, n)).transpose()?;
     page.begin_frame(target);
     let exe = std::env::current_exe().context("cannot locate the chapar executable")?;
     let start = Instant::now();
@@ -118,9 +122,6 @@ pub fn measure(n: usize, ticks: u64, ports: bool) -> anyhow::Result<Measured> {
         members.children.push(spawn(&exe, &page_path, run.as_deref().map(|r| (r, i, n)))?);
     }
     members.wait(&page, Duration::from_secs(120), |seen| Ok(seen >= target))?;
-    if let Some(w) = &world {
-        w.connect()?;
-    }
     let startup_s = start.elapsed().as_secs_f64();
     let mut tick_us = Vec::with_capacity(usize::try_from(ticks).unwrap_or(0));
     let mut pending = Vec::with_capacity(n);
@@ -135,8 +136,8 @@ pub fn measure(n: usize, ticks: u64, ports: bool) -> anyhow::Result<Measured> {
         }
         page.frame_published();
         match &world {
-            // The tick is over when every action is in, received as they come, as the
-            // world-server's collect does (the count only says when to look).
+            // The tick is over when every action is in, as the world-server's collect decides
+            // it: the count only says when to look (an action may be in before its count).
             Some(w) => {
                 pending.clear();
                 pending.extend(0..n);
@@ -181,13 +182,12 @@ fn spawn(exe: &Path, page: &Path, ports: Option<(&str, usize, usize)>) -> anyhow
 }
 
 /// The hidden `chapar barrier-member PAGE [--run RUN --index I --members N]`: one member,
-/// until the master ends the barrier or dies; with a run, one of the `ports` row (its page is
-/// the run's, PAGE is not read).
+/// until the master ends the barrier or dies; with a run, one of the `ports` row.
 pub fn member(page: &Path, ports: Option<(&str, usize, usize)>) -> Result<(), crate::Failure> {
     use chapar_bus::process::{die_with_parent, parent_gone};
     die_with_parent();
     match ports {
-        Some((run, index, members)) => chapar_bus::bare::bare_member(run, index, members, parent_gone)
+        Some((run, index, members)) => chapar_bus::bare::bare_member(page, run, index, members, parent_gone)
             .map_err(|e| crate::Failure::Runtime(e.into())),
         None => chapar_bus::wake::barrier_member(page, parent_gone).map_err(|e| crate::Failure::Runtime(e.into())),
     }
@@ -209,6 +209,7 @@ mod tests {
         let start = Instant::now();
         let err = members.wait(&page, Duration::from_secs(10), |seen| Ok(seen >= 1)).expect_err("it ended");
         assert!(err.to_string().contains("barrier member 0 ended"), "{err}");
+        assert!(start.elapsed() >= Duration::from_millis(20), "checked before 20 ms without an answer");
         assert!(start.elapsed() < Duration::from_secs(5), "found after {:?}", start.elapsed());
         // An answer counted ends the wait, whoever ended.
         page.answered();

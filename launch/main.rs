@@ -62,10 +62,10 @@ enum Command {
         #[arg(long, requires_all = ["index", "members"])]
         run: Option<String>,
         /// ...as which agent (0-based)...
-        #[arg(long)]
+        #[arg(long, requires = "run")]
         index: Option<usize>,
         /// ...of how many.
-        #[arg(long)]
+        #[arg(long, requires = "run")]
         members: Option<usize>,
     },
 }

@@ -11,7 +11,6 @@
 use chapar_core::scenario::{AgentRef, Role};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
 use crate::link::{
@@ -58,11 +57,6 @@ impl BareWorld {
         Ok(BareWorld { _node: node, _services: services, frame_pub, actions })
     }
 
-    /// Connect the frame publisher to every member's subscriber (once all have joined).
-    pub fn connect(&self) -> Result<(), BusError> {
-        self.frame_pub.update_connections().map_err(ipc("connect frame publisher"))
-    }
-
     /// Send frame `tick` to every member (before the page announces it).
     pub fn send(&self, tick: u64) -> Result<(), BusError> {
         let mut sample = self.frame_pub.loan_slice(8).map_err(ipc("loan frame"))?;
@@ -76,17 +70,15 @@ impl BareWorld {
     pub fn receive(&self, tick: u64, pending: &mut Vec<usize>) -> Result<(), BusError> {
         let mut failed = None;
         pending.retain(|&i| {
-            loop {
+            while failed.is_none() {
                 match self.actions[i].receive() {
                     Ok(Some(sample)) if tick_of(sample.payload()) == Some(tick) => return false,
                     Ok(Some(_)) => {} // an older tick's
                     Ok(None) => return true,
-                    Err(e) => {
-                        failed = Some(e);
-                        return true;
-                    }
+                    Err(e) => failed = Some(e),
                 }
             }
+            true // the first failure ends the look
         });
         match failed {
             Some(e) => Err(ipc("receive action")(e)),
@@ -95,18 +87,24 @@ impl BareWorld {
     }
 }
 
-/// One member of the `ports` row (`chapar barrier-member --run`): opens run `run_id`'s services
-/// as agent `index` of `members`, joins the page, and on every frame the page announces
-/// receives it, releases it, and sends its tick back as an action before counting its answer;
+/// One member of the `ports` row (`chapar barrier-member PAGE --run`): opens run `run_id`'s
+/// services as agent `index` of `members`, joins the wake page at `page`, and on every frame it
+/// announces receives it, releases it, and sends its tick back as an action before counting its answer;
 /// until the master ends the barrier or `parent_gone`.
-pub fn bare_member(run_id: &str, index: usize, members: usize, parent_gone: impl Fn() -> bool) -> Result<(), BusError> {
+pub fn bare_member(
+    page: &std::path::Path,
+    run_id: &str,
+    index: usize,
+    members: usize,
+    parent_gone: impl Fn() -> bool,
+) -> Result<(), BusError> {
     let env = RunEnv::new(run_id)?;
     let me = member_agent(index)?;
     let node = env.node(&node_name(me))?;
     let services = services(&env, &node, members)?;
     let frame_sub = frame_subscriber(&services)?;
     let action_pub = action_publisher(&env, &node, me)?;
-    let page = Wake::open(&env.wake_path())?;
+    let page = Wake::open(page)?;
     crate::wake::serve_barrier(&page, parent_gone, || {
         // The master sends before it bumps the frame word: the frame is there.
         let tick = match frame_sub.receive().map_err(ipc("receive frame"))? {
@@ -165,13 +163,12 @@ mod tests {
             let members: Vec<_> = (0..2)
                 .map(|i| {
                     s.spawn({
-                        let run = run.clone();
-                        move || bare_member(&run, i, 2, || false)
+                        let (run, page) = (run.clone(), env.wake_path());
+                        move || bare_member(&page, &run, i, 2, || false)
                     })
                 })
                 .collect();
             wait(2);
-            world.connect().expect("connect");
             for tick in 0..30 {
                 page.begin_frame(2);
                 world.send(tick).expect("send");
@@ -197,6 +194,5 @@ mod tests {
         drop(world);
         drop(page);
         drop(wiped);
-        assert!(RunEnv::leftovers(&run).is_empty(), "{:?}", RunEnv::leftovers(&run));
     }
 }

@@ -133,7 +133,12 @@ impl RunEnv {
 
     /// The run's wake page ([`crate::wake`]), in its root (removed with it).
     pub fn wake_path(&self) -> PathBuf {
-        Self::root_of(&self.run_id).join("wake")
+        Self::wake_path_of(&self.run_id)
+    }
+
+    /// [`Self::wake_path`] of run `run_id`. Touches nothing on disk.
+    pub fn wake_path_of(run_id: &str) -> PathBuf {
+        Self::root_of(run_id).join("wake")
     }
 
     /// The prefix of every shared-memory file of the run in `/dev/shm`.

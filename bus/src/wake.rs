@@ -201,7 +201,7 @@ pub fn barrier_member(path: &Path, parent_gone: impl Fn() -> bool) -> Result<(),
 }
 
 /// [`barrier_member`] on an open page, with `each` done on every bump before the answer is
-/// counted (the `ports` row's members carry a frame and an action there: `link::bare_member`).
+/// counted (the `ports` row's members carry a frame and an action there: `bare::bare_member`).
 pub fn serve_barrier<E: From<WakeError>>(
     w: &Wake,
     parent_gone: impl Fn() -> bool,
