@@ -88,7 +88,13 @@ impl Members {
                     return Err(anyhow!("barrier: {seen} answers, none new for {timeout:?}"));
                 }
             }
-            page.wait_answers(seen, Duration::from_millis(20));
+            // Asleep until the last answer, as the world-server's collect is (or, all counted
+            // and an action still missing, until the next count).
+            if seen < page.target() {
+                page.wait_all_answers(Duration::from_millis(20));
+            } else {
+                page.wait_answers(seen, Duration::from_millis(20));
+            }
         }
     }
 }
@@ -116,7 +122,8 @@ pub fn measure(n: usize, ticks: u64, ports: bool) -> anyhow::Result<Measured> {
     // Every service exists before a member starts (as in a run: none of them creates one).
     let world = env.as_ref().map(|env| BareWorld::create(env, n)).transpose()?;
     page.begin_frame(target);
-    let exe = std::env::current_exe().context("cannot locate the chapar executable")?;
+    // The members are `robot-agent` processes, the binary of the agents they are compared with.
+    let exe = chapar_bus::process::sibling("robot-agent").map_err(|e| anyhow!(e))?;
     let start = Instant::now();
     for i in 0..n {
         members.children.push(spawn(&exe, &page_path, run.as_deref().map(|r| (r, i, n)))?);
@@ -179,18 +186,6 @@ fn spawn(exe: &Path, page: &Path, ports: Option<(&str, usize, usize)>) -> anyhow
         .stdout(Stdio::null())
         .spawn()
         .context("start a barrier member")
-}
-
-/// The hidden `chapar barrier-member PAGE [--run RUN --index I --members N]`: one member,
-/// until the master ends the barrier or dies; with a run, one of the `ports` row.
-pub fn member(page: &Path, ports: Option<(&str, usize, usize)>) -> Result<(), crate::Failure> {
-    use chapar_bus::process::{die_with_parent, parent_gone};
-    die_with_parent();
-    match ports {
-        Some((run, index, members)) => chapar_bus::bare::bare_member(page, run, index, members, parent_gone)
-            .map_err(|e| crate::Failure::Runtime(e.into())),
-        None => chapar_bus::wake::barrier_member(page, parent_gone).map_err(|e| crate::Failure::Runtime(e.into())),
-    }
 }
 
 #[cfg(test)]

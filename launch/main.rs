@@ -54,20 +54,6 @@ enum Command {
     Render(render::RenderArgs),
     /// Replay a recording in the web viewer (127.0.0.1).
     View(viewer::ViewArgs),
-    /// One process of `chapar bench`'s bare barrier (started by the bench itself).
-    #[command(hide = true)]
-    BarrierMember {
-        page: PathBuf,
-        /// A member of the `ports` row: the run whose services it opens...
-        #[arg(long, requires_all = ["index", "members"])]
-        run: Option<String>,
-        /// ...as which agent (0-based)...
-        #[arg(long, requires = "run")]
-        index: Option<usize>,
-        /// ...of how many.
-        #[arg(long, requires = "run")]
-        members: Option<usize>,
-    },
 }
 
 /// Why the launcher failed, which decides the exit code.
@@ -96,10 +82,6 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench::run(&args),
         Command::Render(args) => render::run(&args),
         Command::View(args) => viewer::view(&args),
-        Command::BarrierMember { page, run, index, members } => {
-            let ports = run.as_deref().zip(index).zip(members).map(|((r, i), n)| (r, i, n));
-            barrier::member(&page, ports)
-        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

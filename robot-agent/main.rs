@@ -38,7 +38,47 @@ struct Args {
     behaviour: chapar_bus::Behaviour,
 }
 
+/// `robot-agent barrier-member PAGE [--run RUN --index I --members N]`: one process of `chapar
+/// bench`'s bare barrier, or with a run of its `ports` row (`chapar_bus::bare`), started by the
+/// bench itself. Here, not in `chapar`, so that it is the same small binary as the agents it is
+/// compared with.
+#[derive(Debug, Parser)]
+#[command(name = "robot-agent barrier-member")]
+struct MemberArgs {
+    page: PathBuf,
+    /// A member of the `ports` row: the run whose services it opens...
+    #[arg(long, requires_all = ["index", "members"])]
+    run: Option<String>,
+    /// ...as which agent (0-based)...
+    #[arg(long, requires = "run")]
+    index: Option<usize>,
+    /// ...of how many.
+    #[arg(long, requires = "run")]
+    members: Option<usize>,
+}
+
+fn barrier_member(m: &MemberArgs) -> ExitCode {
+    use chapar_bus::process::parent_gone;
+    chapar_bus::process::die_with_parent();
+    let ended = match (&m.run, m.index, m.members) {
+        (Some(run), Some(index), Some(members)) => {
+            chapar_bus::bare::bare_member(&m.page, run, index, members, parent_gone).map_err(|e| e.to_string())
+        }
+        _ => chapar_bus::wake::barrier_member(&m.page, parent_gone).map_err(|e| e.to_string()),
+    };
+    match ended {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("barrier member: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
 fn main() -> ExitCode {
+    if std::env::args_os().nth(1).is_some_and(|a| a == "barrier-member") {
+        return barrier_member(&MemberArgs::parse_from(std::env::args_os().skip(1)));
+    }
     let args = Args::parse();
     let role = match args.role {
         RobotRole::Worker => Role::Worker,

@@ -28,7 +28,7 @@ use std::os::fd::AsRawFd;
 use std::path::Path;
 use std::ptr::NonNull;
 use std::sync::atomic::{AtomicU32, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// The size of the page.
 pub const LEN: usize = 4096;
@@ -157,6 +157,31 @@ impl Wake {
     /// False when the whole timeout passed.
     pub fn wait_answers(&self, seen: u32, timeout: Duration) -> bool {
         futex_wait(self.word(ANSWERS), seen, timeout)
+    }
+
+    /// Sleep until the frame's answers are all counted (the answer that completes the count
+    /// wakes us; the ones before it do not), or `timeout`. False when the whole timeout passed
+    /// first. Unlike [`Self::wait_answers`], an answer counted while we were busy does not end
+    /// the wait: the count is read again right before sleeping.
+    pub fn wait_all_answers(&self, timeout: Duration) -> bool {
+        let target = self.word(TARGET).load(Ordering::SeqCst);
+        let deadline = Instant::now() + timeout;
+        loop {
+            let seen = self.answers();
+            if seen >= target {
+                return true;
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return false;
+            }
+            futex_wait(self.word(ANSWERS), seen, left);
+        }
+    }
+
+    /// The answers the frame awaits ([`Self::begin_frame`]'s `target`).
+    pub fn target(&self) -> u32 {
+        self.word(TARGET).load(Ordering::SeqCst)
     }
 
     /// Say whether some agent of the run waits on the iceoryx2 events (see the module docs).
@@ -295,6 +320,31 @@ mod tests {
         let dir = tempfile::tempdir().expect("temp dir");
         let path = dir.path().join(name);
         (dir, path)
+    }
+
+    #[test]
+    fn waiting_for_all_answers_sleeps_through_the_ones_before_the_last() {
+        let (_dir, path) = page("wake");
+        let world = Wake::create(&path).expect("create");
+        world.begin_frame(3);
+        world.answered(); // before the wait: it must not end it
+        std::thread::scope(|s| {
+            s.spawn(|| {
+                let agents = Wake::open(&path).expect("open");
+                std::thread::sleep(Duration::from_millis(40));
+                agents.answered();
+                std::thread::sleep(Duration::from_millis(40));
+                agents.answered();
+            });
+            let start = Instant::now();
+            assert!(world.wait_all_answers(Duration::from_secs(10)), "the last answer ends the wait");
+            assert!(start.elapsed() >= Duration::from_millis(70), "woke after {:?}", start.elapsed());
+            assert_eq!(world.answers(), 3);
+        });
+        world.begin_frame(1);
+        let start = Instant::now();
+        assert!(!world.wait_all_answers(Duration::from_millis(30)), "no answer: the timeout ends it");
+        assert!(start.elapsed() >= Duration::from_millis(30));
     }
 
     #[test]
