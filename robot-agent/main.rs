@@ -77,7 +77,19 @@ fn barrier_member(m: &MemberArgs) -> ExitCode {
 
 fn main() -> ExitCode {
     if std::env::args_os().nth(1).is_some_and(|a| a == "barrier-member") {
-        return barrier_member(&MemberArgs::parse_from(std::env::args_os().skip(1)));
+        let m = MemberArgs::parse_from(std::env::args_os().skip(1));
+        if let (Some(index), Some(members)) = (m.index, m.members)
+            && (index >= members || members > usize::from(u16::MAX))
+        {
+            use clap::CommandFactory as _;
+            MemberArgs::command()
+                .error(
+                    clap::error::ErrorKind::ValueValidation,
+                    format!("--index {index} is not one of --members {members} (at most {})", u16::MAX),
+                )
+                .exit();
+        }
+        return barrier_member(&m);
     }
     let args = Args::parse();
     let role = match args.role {

@@ -21,8 +21,8 @@ use crate::wake::Wake;
 
 /// Member `index`'s agent (workers `worker:1` on, as a run names them).
 fn member_agent(index: usize) -> Result<AgentRef, BusError> {
-    let id = u16::try_from(index + 1)
-        .map_err(|_| BusError::Ipc(format!("ports: member {index} is past the last agent id")))?;
+    let id = index.checked_add(1).and_then(|id| u16::try_from(id).ok());
+    let id = id.ok_or_else(|| BusError::Ipc(format!("ports: member {index} is past the last agent id")))?;
     Ok(AgentRef { role: Role::Worker, id })
 }
 
@@ -87,7 +87,7 @@ impl BareWorld {
     }
 }
 
-/// One member of the `ports` row (`chapar barrier-member PAGE --run`): opens run `run_id`'s
+/// One member of the `ports` row (`robot-agent barrier-member PAGE --run`): opens run `run_id`'s
 /// services as agent `index` of `members`, joins the wake page at `page`, and on every frame it
 /// announces receives it, releases it, and sends its tick back as an action before counting its answer;
 /// until the master ends the barrier or `parent_gone`.

@@ -785,6 +785,7 @@ impl WorldLink {
                 wait = wait.min(u.saturating_duration_since(Instant::now()).max(Duration::from_micros(50)));
             }
             let asleep = Instant::now();
+            let counted = self.wake.answers();
             if self.events {
                 let _ = self.ack.timed_wait(|_| {}, wait).map_err(ipc("wait for actions"))?;
             } else if seen < self.wake.target() {
@@ -798,9 +799,11 @@ impl WorldLink {
                 // counted late into this one): the next count wakes us.
                 self.wake.wait_answers(seen, wait);
             }
-            // Slept all of a full wait: nothing woke us (an event listener may also return
-            // early with nothing, so the clock decides, not what the wait returned).
-            if wait >= LIVENESS_CHECK && asleep.elapsed() >= wait {
+            // Slept all of a full wait and nothing came: nothing woke us and, on the page, no
+            // answer was counted meanwhile (the wait for the last answer sleeps through the
+            // others). An events listener may also return early with nothing, so the clock
+            // decides, not what the wait returned.
+            if wait >= LIVENESS_CHECK && asleep.elapsed() >= wait && (self.events || self.wake.answers() == counted) {
                 self.quiet_waits += 1;
             }
         }
