@@ -88,13 +88,8 @@ impl Members {
                     return Err(anyhow!("barrier: {seen} answers, none new for {timeout:?}"));
                 }
             }
-            // Asleep until the last answer, as the world-server's collect is (or, all counted
-            // and an action still missing, until the next count).
-            if seen < page.target() {
-                page.wait_all_answers(Duration::from_millis(20));
-            } else {
-                page.wait_answers(seen, Duration::from_millis(20));
-            }
+            // Asleep until the last answer, as the world-server's collect is.
+            page.wait_all_answers(seen, Duration::from_millis(20));
         }
     }
 }

@@ -788,16 +788,12 @@ impl WorldLink {
             let counted = self.wake.answers();
             if self.events {
                 let _ = self.ack.timed_wait(|_| {}, wait).map_err(ipc("wait for actions"))?;
-            } else if seen < self.wake.target() {
+            } else {
                 // Asleep until the last answer is counted, not until the count moves: with the
                 // count read before the look, every answer counted during a look (all of them,
                 // with a thousand agents) sent us straight back to look at every port again,
                 // a core taken from the agents still to answer.
-                self.wake.wait_all_answers(wait);
-            } else {
-                // All counted and someone's action still missing (an agent of the frame before
-                // counted late into this one): the next count wakes us.
-                self.wake.wait_answers(seen, wait);
+                self.wake.wait_all_answers(seen, wait);
             }
             // Slept all of a full wait and nothing came: nothing woke us and, on the page, no
             // answer was counted meanwhile (the wait for the last answer sleeps through the

@@ -160,28 +160,29 @@ impl Wake {
     }
 
     /// Sleep until the frame's answers are all counted (the answer that completes the count
-    /// wakes us; the ones before it do not), or `timeout`. False when the whole timeout passed
-    /// first. Unlike [`Self::wait_answers`], an answer counted while we were busy does not end
-    /// the wait: the count is read again right before sleeping.
-    pub fn wait_all_answers(&self, timeout: Duration) -> bool {
+    /// wakes us; the ones before it do not), or `timeout`; `seen` is the count the caller read
+    /// before it last looked for answers. Unlike [`Self::wait_answers`], an answer counted while
+    /// the caller was busy does not end the wait: the count is read again right before sleeping.
+    /// When `seen` already was the whole count and the caller still misses an answer (an agent
+    /// of the frame before counted late into this one), it sleeps until the count passes
+    /// `seen`. False when the whole timeout passed first.
+    pub fn wait_all_answers(&self, seen: u32, timeout: Duration) -> bool {
         let target = self.word(TARGET).load(Ordering::SeqCst);
+        if seen >= target {
+            return self.wait_answers(seen, timeout);
+        }
         let deadline = Instant::now() + timeout;
         loop {
-            let seen = self.answers();
-            if seen >= target {
+            let now = self.answers();
+            if now >= target {
                 return true;
             }
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
                 return false;
             }
-            futex_wait(self.word(ANSWERS), seen, left);
+            futex_wait(self.word(ANSWERS), now, left);
         }
-    }
-
-    /// The answers the frame awaits ([`Self::begin_frame`]'s `target`).
-    pub fn target(&self) -> u32 {
-        self.word(TARGET).load(Ordering::SeqCst)
     }
 
     /// Say whether some agent of the run waits on the iceoryx2 events (see the module docs).
@@ -337,14 +338,26 @@ mod tests {
                 agents.answered();
             });
             let start = Instant::now();
-            assert!(world.wait_all_answers(Duration::from_secs(10)), "the last answer ends the wait");
+            assert!(world.wait_all_answers(1, Duration::from_secs(10)), "the last answer ends the wait");
             assert!(start.elapsed() >= Duration::from_millis(70), "woke after {:?}", start.elapsed());
             assert_eq!(world.answers(), 3);
         });
         world.begin_frame(1);
         let start = Instant::now();
-        assert!(!world.wait_all_answers(Duration::from_millis(30)), "no answer: the timeout ends it");
+        assert!(!world.wait_all_answers(0, Duration::from_millis(30)), "no answer: the timeout ends it");
         assert!(start.elapsed() >= Duration::from_millis(30));
+        // All counted when the caller looked, and an answer still missing: the next count ends it.
+        world.answered();
+        let start = Instant::now();
+        assert!(!world.wait_all_answers(1, Duration::from_millis(30)), "all counted: not at once");
+        assert!(start.elapsed() >= Duration::from_millis(30));
+        std::thread::scope(|s| {
+            s.spawn(|| {
+                std::thread::sleep(Duration::from_millis(20));
+                Wake::open(&path).expect("open").answered();
+            });
+            assert!(world.wait_all_answers(1, Duration::from_secs(10)), "the next count ends it");
+        });
     }
 
     #[test]
