@@ -28,7 +28,7 @@ use clap::Args;
 use serde::Serialize;
 
 use chapar_core::Scenario;
-use chapar_core::metrics::RunResult;
+use chapar_core::metrics::{RunResult, TickSplit};
 use chapar_core::scenario::Method;
 
 use crate::Failure;
@@ -89,6 +89,8 @@ pub struct Row {
     pub world_cpu_pct: f64,
     /// Agents that failed during the measurement (a row with failures measured something else).
     pub failures: usize,
+    /// A world-server's rows: where its tick went (`perf.split`).
+    pub split: Option<TickSplit>,
 }
 
 /// A scenario of `n` workers at the paper's density.
@@ -148,6 +150,7 @@ fn row(workers: u32, r: &RunResult, agents: usize, mode: &str, threads: usize) -
         shm_mb: p.shm_mb,
         world_cpu_pct: p.world_cpu_pct,
         failures: r.faults.len(),
+        split: p.split,
     }
 }
 
@@ -172,6 +175,7 @@ fn barrier_row(workers: u32, agents: usize, method: Method, ticks: u64, ports: b
         shm_mb: 0.0,
         world_cpu_pct: 0.0,
         failures: 0,
+        split: None,
     })
 }
 
@@ -218,6 +222,7 @@ fn wire_row(
         shm_mb: 0.0,
         world_cpu_pct: 0.0,
         failures: 0,
+        split: None,
     })
 }
 
@@ -322,6 +327,17 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
             }
             if let (Some(fl), Some(p)) = (get("floor"), get("ports")) {
                 println!("{n} workers: floor tick / ports tick (p50) = {:.2}", fl / p.max(1e-9));
+            }
+            if let (Some(mp), Some(p)) = (get("multi-process"), get("ports")) {
+                println!("{n} workers: multi-process tick / ports tick (p50) = {:.2}", mp / p.max(1e-9));
+            }
+            for r in rows.iter().filter(|r| r.workers == n) {
+                if let Some(s) = &r.split {
+                    println!(
+                        "{n} workers, {}: the world's tick, {:.0} µs (mean) = frame {:.0} + wake-up call {:.0} + reading answers {:.0} + asleep {:.0} + the world's step {:.0}",
+                        r.mode, s.tick_us, s.frame_us, s.wake_us, s.reading_us, s.asleep_us, s.world_us
+                    );
+                }
             }
         }
     }

@@ -16,9 +16,9 @@ use clap::Parser;
 
 use chapar_bus::frame::BYE_TICK;
 use chapar_bus::process::say;
-use chapar_bus::{RunEnv, WorldLink};
+use chapar_bus::{LinkTimes, RunEnv, WorldLink};
 use chapar_core::Scenario;
-use chapar_core::metrics::{Perf, RunResult};
+use chapar_core::metrics::{Perf, RunResult, TickSplit};
 use chapar_core::runner::{AgentSet, Answers, Frame, Hooks, Runner};
 use chapar_core::scenario::Method;
 use chapar_core::view::Scene;
@@ -344,9 +344,30 @@ impl ServerHooks {
     }
 }
 
+/// Where the timed ticks went: the link's share of them (`times`, taken right after the last
+/// timed tick) and the rest, the world's own step, as means per tick.
+fn split(times: LinkTimes, tick_us: &[f64]) -> Option<TickSplit> {
+    if tick_us.is_empty() {
+        return None;
+    }
+    let per_tick = |d: Duration| d.as_secs_f64() * 1e6 / tick_us.len() as f64;
+    let tick = tick_us.iter().sum::<f64>() / tick_us.len() as f64;
+    let (frame, wake, reading, asleep) =
+        (per_tick(times.frame), per_tick(times.wake), per_tick(times.reading), per_tick(times.asleep));
+    Some(TickSplit {
+        tick_us: tick,
+        frame_us: frame,
+        wake_us: wake,
+        reading_us: reading,
+        asleep_us: asleep,
+        world_us: (tick - frame - wake - reading - asleep).max(0.0),
+    })
+}
+
 /// The IPC floor: the same frame size and lockstep barrier as a run, nothing computed (the
-/// same hooks: pacing, the memory sample, timing).
-fn floor_loop(link: &mut WorldLink, n: usize, ticks: u64, hooks: &mut ServerHooks) -> anyhow::Result<()> {
+/// same hooks: pacing, the memory sample, timing). Returns the link's times over the timed
+/// ticks (the goodbye aside).
+fn floor_loop(link: &mut WorldLink, n: usize, ticks: u64, hooks: &mut ServerHooks) -> anyhow::Result<LinkTimes> {
     let sensors = vec![
         chapar_core::world::Sensors {
             tick: 0,
@@ -366,9 +387,10 @@ fn floor_loop(link: &mut WorldLink, n: usize, ticks: u64, hooks: &mut ServerHook
         let _ = link.collect(tick, &alive, &mut actions, &mut got, None)?;
         hooks.after_tick(tick)?;
     }
+    let times = link.times();
     link.publish(&Frame { tick: ticks, over: true, sensors: &sensors, alive: &alive, delivery: &delivery })?;
     let _ = link.collect(BYE_TICK, &alive, &mut actions, &mut got, None)?;
-    Ok(())
+    Ok(times)
 }
 
 fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow::Result<RunResult> {
@@ -435,14 +457,14 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
     };
     let start = Instant::now();
     let cpu_start = cpu_seconds();
-    let mut result = if opts.floor {
-        floor_loop(&mut link, n, ticks, &mut hooks)?;
+    let (mut result, times) = if opts.floor {
+        let times = floor_loop(&mut link, n, ticks, &mut hooks)?;
         let quiet_waits = link.quiet_waits();
         let mut r = Runner::with_agents(world, Remote(link)).result();
         r.perf.quiet_waits = quiet_waits;
         r.ticks = ticks;
         r.mode = "floor".into();
-        r
+        (r, times)
     } else {
         let mut runner = Runner::with_agents(world, Remote(link));
         if opts.realtime {
@@ -453,13 +475,15 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
             runner.fail_before_joining(i);
         }
         runner.run_until(ticks, &mut hooks)?;
+        let times = runner.agent_set().0.times();
         let mut r = runner.finish()?;
         r.perf.quiet_waits = runner.agent_set().0.quiet_waits();
         r.mode = if opts.realtime { "multi-process-realtime" } else { "multi-process" }.into();
-        r
+        (r, times)
     };
     let wall_s = start.elapsed().as_secs_f64();
     let cpu_s = cpu_seconds() - cpu_start;
+    let split = split(times, &hooks.tick_us);
     result.perf = Perf {
         startup_s,
         agent_rss_mb: hooks.memory.0,
@@ -468,6 +492,7 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
         world_cpu_pct: 100.0 * cpu_s / wall_s.max(1e-9),
         detections: std::mem::take(&mut result.perf.detections),
         quiet_waits: result.perf.quiet_waits,
+        split,
         ..Perf::from_ticks(wall_s, ticks, &mut hooks.tick_us)
     };
     if let Some(tap) = hooks.tap {

@@ -30,5 +30,6 @@ pub mod wake;
 
 pub use behaviour::Behaviour;
 pub use link::{
-    AgentEnd, AgentLink, BusError, Collected, Frame, FrameObserver, FrameTap, RunEnv, StandIn, WorldLink, serve_agent,
+    AgentEnd, AgentLink, BusError, Collected, Frame, FrameObserver, FrameTap, LinkTimes, RunEnv, StandIn, WorldLink,
+    serve_agent,
 };

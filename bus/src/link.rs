@@ -465,6 +465,26 @@ pub struct WorldLink {
     reply_deadline: Duration,
     /// Waits for answers that ended with nothing arriving for all of LIVENESS_CHECK.
     quiet_waits: u64,
+    times: LinkTimes,
+}
+
+/// Where the world's side of the link spent its wall time, summed over every frame published
+/// and every collect so far ([`WorldLink::times`]; the world-server reports it per tick as
+/// `perf.split`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LinkTimes {
+    /// Frames published.
+    pub frames: u64,
+    /// Writing each frame into a sample and sending it.
+    pub frame: Duration,
+    /// The wake-up calls (bump the frame word, wake every agent waiting on it; the events'
+    /// notification too when some agent waits on those). Wall time: the world may be off its
+    /// core during the call while agents it woke there run.
+    pub wake: Duration,
+    /// Collecting answers, asleep aside: looking at the ports, decoding, liveness checks.
+    pub reading: Duration,
+    /// Asleep in a collect, until the last answer is counted or a check is due.
+    pub asleep: Duration,
 }
 
 impl std::fmt::Debug for WorldLink {
@@ -512,6 +532,7 @@ impl WorldLink {
             spares: vec![Vec::new(); agents.len()],
             reply_deadline: REPLY_DEADLINE,
             quiet_waits: 0,
+            times: LinkTimes::default(),
         })
     }
 
@@ -612,6 +633,7 @@ impl WorldLink {
     }
 
     fn publish_layout(&mut self, parts: &impl FrameLayout, live: usize) -> Result<(), BusError> {
+        let start = Instant::now();
         let len = parts.len();
         if len > self.frame_cap {
             // A frame that outgrew the samples: a publisher of samples twice its size takes
@@ -627,10 +649,14 @@ impl WorldLink {
         parts.write(sample.payload_mut());
         self.wake.begin_frame(u32::try_from(live).unwrap_or(u32::MAX));
         sample.send().map_err(ipc("send frame"))?;
+        let sent = Instant::now();
         self.wake.frame_published();
         if self.events {
             self.tick.notify().map_err(ipc("notify tick"))?;
         }
+        self.times.frames += 1;
+        self.times.frame += sent - start;
+        self.times.wake += sent.elapsed();
         Ok(())
     }
 
@@ -697,12 +723,16 @@ impl WorldLink {
         take: impl FnMut(usize, &[u8]) -> Take,
         flush: impl FnMut(),
     ) -> Result<Collected, BusError> {
+        let start = Instant::now();
+        let asleep = self.times.asleep;
         let mut pending = std::mem::take(&mut self.pending);
         pending.clear();
         pending.extend((0..self.agents.len()).filter(|&i| waiting[i]));
         got.iter_mut().for_each(|g| *g = false);
         let result = self.collect_pending(&mut pending, got, until, take, flush);
         self.pending = pending;
+        // All of the collect that was not spent asleep (collect_pending adds that up).
+        self.times.reading += start.elapsed().saturating_sub(self.times.asleep - asleep);
         result
     }
 
@@ -795,11 +825,13 @@ impl WorldLink {
                 // a core taken from the agents still to answer.
                 self.wake.wait_all_answers(seen, wait);
             }
+            let slept = asleep.elapsed();
+            self.times.asleep += slept;
             // Slept all of a full wait and nothing came: nothing woke us and, on the page, no
             // answer was counted meanwhile (the wait for the last answer sleeps through the
             // others). An events listener may also return early with nothing, so the clock
             // decides, not what the wait returned.
-            if wait >= LIVENESS_CHECK && asleep.elapsed() >= wait && (self.events || self.wake.answers() == counted) {
+            if wait >= LIVENESS_CHECK && slept >= wait && (self.events || self.wake.answers() == counted) {
                 self.quiet_waits += 1;
             }
         }
@@ -810,6 +842,11 @@ impl WorldLink {
     /// wake-up did not bring in time.
     pub fn quiet_waits(&self) -> u64 {
         self.quiet_waits
+    }
+
+    /// Where the link's wall time went so far ([`LinkTimes`]).
+    pub fn times(&self) -> LinkTimes {
+        self.times
     }
 
     /// How long an alive but silent agent may take to answer before it is failed (default

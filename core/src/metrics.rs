@@ -292,6 +292,30 @@ pub struct Perf {
     /// with nothing arriving (`chapar_bus::WorldLink::quiet_waits`). With every agent alive,
     /// each is an answer the wake-up did not deliver in time.
     pub quiet_waits: u64,
+    /// Multi-process: where the world-server's tick went (none in process).
+    pub split: Option<TickSplit>,
+}
+
+/// Where the world-server's tick went, on its own wall clock: means over the timed ticks, µs.
+/// The parts add up to `tick_us`; `world_us` is what is left when the link's parts are taken
+/// out (sensing, physics, the radio, the metrics). Not part of the deterministic result.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TickSplit {
+    /// The mean tick.
+    pub tick_us: f64,
+    /// Writing the frame into a sample and sending it.
+    pub frame_us: f64,
+    /// The wake-up call: bumping the frame word and waking every agent waiting on it. Wall time
+    /// of the system call, so it holds the time the world is off its core while agents it woke
+    /// there run.
+    pub wake_us: f64,
+    /// Looking at the agents' ports for answers: receiving and decoding the actions.
+    pub reading_us: f64,
+    /// Asleep until the last answer is counted (or a liveness check is due).
+    pub asleep_us: f64,
+    /// The rest of the tick: the world's own step.
+    pub world_us: f64,
 }
 
 impl Perf {
