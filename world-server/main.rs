@@ -345,8 +345,9 @@ impl ServerHooks {
 }
 
 /// Where the timed ticks went: the link's share of them (`times`, taken right after the last
-/// timed tick) and the rest, the world's own step, as means per tick.
-fn split(times: LinkTimes, tick_us: &[f64]) -> Option<TickSplit> {
+/// timed tick) and the rest, the world's own step, as means per tick. Not cut at zero: a link
+/// part that counted time outside the ticks shows as a negative step.
+fn tick_split(times: LinkTimes, tick_us: &[f64]) -> Option<TickSplit> {
     if tick_us.is_empty() {
         return None;
     }
@@ -360,7 +361,7 @@ fn split(times: LinkTimes, tick_us: &[f64]) -> Option<TickSplit> {
         wake_us: wake,
         reading_us: reading,
         asleep_us: asleep,
-        world_us: (tick - frame - wake - reading - asleep).max(0.0),
+        world_us: tick - frame - wake - reading - asleep,
     })
 }
 
@@ -483,7 +484,8 @@ fn serve(sc: Arc<Scenario>, method: Method, env: RunEnv, opts: &Opts) -> anyhow:
     };
     let wall_s = start.elapsed().as_secs_f64();
     let cpu_s = cpu_seconds() - cpu_start;
-    let split = split(times, &hooks.tick_us);
+    // In real time the runner sleeps out each tick's period: that is no step of the world's.
+    let split = if opts.realtime { None } else { tick_split(times, &hooks.tick_us) };
     result.perf = Perf {
         startup_s,
         agent_rss_mb: hooks.memory.0,

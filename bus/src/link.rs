@@ -465,6 +465,7 @@ pub struct WorldLink {
     reply_deadline: Duration,
     /// Waits for answers that ended with nothing arriving for all of LIVENESS_CHECK.
     quiet_waits: u64,
+    /// Where the link's wall time went ([`Self::times`]).
     times: LinkTimes,
 }
 
@@ -473,8 +474,6 @@ pub struct WorldLink {
 /// `perf.split`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct LinkTimes {
-    /// Frames published.
-    pub frames: u64,
     /// Writing each frame into a sample and sending it.
     pub frame: Duration,
     /// The wake-up calls (bump the frame word, wake every agent waiting on it; the events'
@@ -654,7 +653,6 @@ impl WorldLink {
         if self.events {
             self.tick.notify().map_err(ipc("notify tick"))?;
         }
-        self.times.frames += 1;
         self.times.frame += sent - start;
         self.times.wake += sent.elapsed();
         Ok(())
@@ -816,17 +814,19 @@ impl WorldLink {
             }
             let asleep = Instant::now();
             let counted = self.wake.answers();
-            if self.events {
-                let _ = self.ack.timed_wait(|_| {}, wait).map_err(ipc("wait for actions"))?;
+            let waited = if self.events {
+                self.ack.timed_wait(|_| {}, wait).map(|_| ()).map_err(ipc("wait for actions"))
             } else {
                 // Asleep until the last answer is counted, not until the count moves: with the
                 // count read before the look, every answer counted during a look (all of them,
                 // with a thousand agents) sent us straight back to look at every port again,
                 // a core taken from the agents still to answer.
                 self.wake.wait_all_answers(seen, wait);
-            }
+                Ok(())
+            };
             let slept = asleep.elapsed();
             self.times.asleep += slept;
+            waited?;
             // Slept all of a full wait and nothing came: nothing woke us and, on the page, no
             // answer was counted meanwhile (the wait for the last answer sleeps through the
             // others). An events listener may also return early with nothing, so the clock

@@ -292,13 +292,15 @@ pub struct Perf {
     /// with nothing arriving (`chapar_bus::WorldLink::quiet_waits`). With every agent alive,
     /// each is an answer the wake-up did not deliver in time.
     pub quiet_waits: u64,
-    /// Multi-process: where the world-server's tick went (none in process).
+    /// Across processes, in lockstep: where the world-server's tick went (none in process, and
+    /// none in real time, where the world also sleeps out each tick's period).
     pub split: Option<TickSplit>,
 }
 
 /// Where the world-server's tick went, on its own wall clock: means over the timed ticks, µs.
 /// The parts add up to `tick_us`; `world_us` is what is left when the link's parts are taken
-/// out (sensing, physics, the radio, the metrics). Not part of the deterministic result.
+/// out (sensing, physics, the radio, the metrics, and a recording's or a viewer's copy of the
+/// tick and planned kills when there are any). Not part of the deterministic result.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TickSplit {

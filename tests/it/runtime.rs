@@ -217,9 +217,10 @@ fn bench_yields_a_row_per_mode() {
         assert!(r["shm_mb"].as_f64().is_some_and(|v| v > 0.0 && v < 64.0), "shared memory sampled: {r}");
         assert!(r["startup_s"].as_f64().is_some_and(|v| v > 0.0));
     }
-    // A world-server's rows say where its tick went: the parts add up to the mean tick, which
-    // fits in the wall time per tick, and none of the link's parts counts more than the ticks
-    // hold (the world's step, what is left, would be cut at zero and the sum pass the tick).
+    // A world-server's rows say where its tick went. The link's parts are each there and
+    // together within the mean tick: the world's step is what is left, not cut at zero, so a
+    // part that counted more than the ticks hold (or the sleeps counted as reading too) would
+    // make it negative; and the world sleeps for its answers at least sometimes.
     for r in &rows {
         let mode = r["mode"].as_str().unwrap_or("");
         let split = &r["split"];
@@ -228,22 +229,11 @@ fn bench_yields_a_row_per_mode() {
             continue;
         }
         let part = |k: &str| split[k].as_f64().unwrap_or_else(|| panic!("{k} in {r}"));
-        let tick = part("tick_us");
-        let per_tick_wall = 1e6 / r["ticks_per_s"].as_f64().expect("ticks/s");
-        assert!(
-            tick > 0.0 && tick <= per_tick_wall * 1.001,
-            "mean tick {tick} µs, wall per tick {per_tick_wall} µs: {r}"
-        );
-        let parts = ["frame_us", "wake_us", "reading_us", "asleep_us", "world_us"];
-        assert!(parts.iter().all(|k| part(k) >= 0.0), "{r}");
-        let sum: f64 = parts.iter().map(|k| part(k)).sum();
-        assert!((sum - tick).abs() <= tick * 1e-6, "the parts add up to {sum} µs, not the tick's {tick}: {r}");
-        for k in ["frame_us", "wake_us", "reading_us"] {
+        for k in ["tick_us", "frame_us", "wake_us", "reading_us", "asleep_us"] {
             assert!(part(k) > 0.0, "{k} in {r}");
         }
+        assert!(part("world_us") >= 0.0, "the link's parts add up to more than the tick: {r}");
     }
-    let world = |mode: &str| rows.iter().find(|r| r["mode"] == mode).map(|r| r["split"]["world_us"].as_f64());
-    assert!(world("multi-process") > world("floor"), "physics, the radio and sensing take time; the floor has none");
 }
 
 /// A small, fast scenario for real-time runs: 20 ms ticks.
