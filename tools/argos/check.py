@@ -1,0 +1,45 @@
+"""CI's check of the ARGoS experiment file `run.sh` writes (ARGoS itself is not built in CI):
+well-formed, and saying what tools/argos/README.md says it runs."""
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+here = Path(__file__).resolve().parent
+robots, side, steps = 100, 9.487, 400
+xml = subprocess.run(
+    [str(here / "run.sh"), "--experiment", str(robots), str(side), str(steps), "/lib/libchapar_reference"],
+    check=True, capture_output=True, text=True,
+).stdout
+root = ET.fromstring(xml)
+problems = []
+
+
+def want(what, got, expected):
+    if got != expected:
+        problems.append(f"{what}: {got!r}, expected {expected!r}")
+
+
+exp = root.find("framework/experiment")
+want("steps per second", exp.get("ticks_per_second"), "4")
+want("length (s)", float(exp.get("length")), steps / 4)
+want("threads", root.find("framework/system").get("threads"), "0")
+want("controller library", root.find("controllers/chapar_reference").get("library"), "/lib/libchapar_reference")
+arena = root.find("arena")
+want("walls", sorted(b.get("id") for b in arena.findall("box")), ["wall_east", "wall_north", "wall_south", "wall_west"])
+want("arena size", [float(v) for v in arena.get("size").split(",")][:2], [side + 1, side + 1])
+entity = arena.find("distribute/entity")
+want("robots", int(entity.get("quantity")), robots)
+epuck = entity.find("e-puck")
+want("radio range", epuck.get("rab_range"), "0.5")
+want("payload bytes", epuck.get("rab_data_size"), "64")
+rab = root.find("media/range_and_bearing")
+want("occlusions", rab.get("check_occlusions"), "true")
+want("physics", [e.tag for e in root.find("physics_engines")], ["dynamics2d"])
+# Bad arguments: no prefix, a prefix that is not a folder, sizes that are not robots:side_m.
+for bad in ([], ["/nonexistent"], ["/", "abc"], ["/", "100:"], ["/", "0:3"], ["--experiment", "100"]):
+    r = subprocess.run([str(here / "run.sh"), *bad], capture_output=True, text=True)
+    want(f"exit code for {bad}", r.returncode, 2)
+if problems:
+    sys.exit("tools/argos/run.sh --experiment: " + "; ".join(problems))
+print("tools/argos: the experiment file is as documented")
