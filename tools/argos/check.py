@@ -1,5 +1,7 @@
 """CI's check of the ARGoS experiment file `run.sh` writes (ARGoS itself is not built in CI):
 well-formed, and saying what tools/argos/README.md says it runs."""
+import math
+import os
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -7,11 +9,18 @@ from pathlib import Path
 
 here = Path(__file__).resolve().parent
 robots, side, steps = 100, 9.487, 400
-xml = subprocess.run(
-    [str(here / "run.sh"), "--experiment", str(robots), str(side), str(steps), "/lib/libchapar_reference"],
-    check=True, capture_output=True, text=True,
-).stdout
-root = ET.fromstring(xml)
+
+
+def experiment(occlusions):
+    env = dict(os.environ, ARGOS_OCCLUSIONS="1" if occlusions else "0")
+    xml = subprocess.run(
+        [str(here / "run.sh"), "--experiment", str(robots), str(side), str(steps), "/lib/libchapar_reference"],
+        check=True, capture_output=True, text=True, env=env,
+    ).stdout
+    return ET.fromstring(xml)
+
+
+root = experiment(False)
 problems = []
 
 
@@ -34,10 +43,18 @@ epuck = entity.find("e-puck")
 want("radio range", epuck.get("rab_range"), "0.5")
 want("payload bytes", epuck.get("rab_data_size"), "64")
 rab = root.find("media/range_and_bearing")
-want("occlusions", rab.get("check_occlusions"), "true")
+want("occlusions", rab.get("check_occlusions"), "false")
+want("occlusions when asked", experiment(True).find("media/range_and_bearing").get("check_occlusions"), "true")
+# Grid cells no wider than the radio's range, over the arena with its margin.
+cells = math.ceil((side + 1) / 0.5)
+want("radio grid", rab.get("grid_size"), f"{cells}, {cells}, 1")
+want("arena grid", arena.get("positional_grid_size"), f"{cells}, {cells}, 1")
 want("physics", [e.tag for e in root.find("physics_engines")], ["dynamics2d"])
 # Bad arguments: no prefix, a prefix that is not a folder, sizes that are not robots:side_m.
-for bad in ([], ["/nonexistent"], ["/", "abc"], ["/", "100:"], ["/", "0:3"], ["--experiment", "100"]):
+for bad in (
+    [], ["/nonexistent"], ["/", "abc"], ["/", "100:"], ["/", "0:3"], ["/", "10:0"], ["/", "50000:3"],
+    ["--experiment", "100"], ["--experiment", "a", "b", "c", "d"], ["--experiment", "10", "3", "0", "x"],
+):
     r = subprocess.run([str(here / "run.sh"), *bad], capture_output=True, text=True)
     want(f"exit code for {bad}", r.returncode, 2)
 if problems:

@@ -49,8 +49,8 @@ public:
       CByteArray cData(m_pcRadioOut->GetSize(), 0);
       cData[0] = static_cast<UInt8>(unHeard);
       cData[1] = static_cast<UInt8>(++m_unSteps);
-      cData[2] = static_cast<UInt8>(cPos.GetX() * 10.0);
-      cData[3] = static_cast<UInt8>(cPos.GetY() * 10.0);
+      cData[2] = static_cast<UInt8>(static_cast<SInt32>(cPos.GetX() * 10.0) & 0xFF);
+      cData[3] = static_cast<UInt8>(static_cast<SInt32>(cPos.GetY() * 10.0) & 0xFF);
       m_pcRadioOut->SetData(cData);
    }
 

@@ -10,6 +10,8 @@
 # paper's density), and 100 in 3 m. Each size runs twice, a short and a long run; steps/s is
 # the difference of their steps over the difference of their wall times, so start-up and
 # placing the robots cancel out. `--experiment` only prints the experiment file of one run.
+# The radio checks no occlusions, as chapar's bench scenarios (`radio.occlusion` false);
+# ARGOS_OCCLUSIONS=1 turns ARGoS's occlusion checks on.
 set -euo pipefail
 usage() {
   echo "usage: $0 <ARGoS install prefix> [robots:side_m ...]" >&2
@@ -21,9 +23,11 @@ usage() {
 # `steps` steps of 250 ms, its controller from `lib` (a path without the .so).
 experiment() {
   local robots=$1 side=$2 steps=$3 lib=$4
-  local cells
-  cells=$(awk -v s="$side" 'BEGIN { c = int(s / 0.5 + 0.999); print (c < 1 ? 1 : c) }')
-  awk -v n="$robots" -v s="$side" -v steps="$steps" -v cells="$cells" -v lib="$lib" '
+  local cells occlusions=false
+  [ "${ARGOS_OCCLUSIONS:-0}" = 1 ] && occlusions=true
+  # Grid cells of at most the radio's range over the whole arena (the walls' margin included).
+  cells=$(awk -v s="$side" 'BEGIN { c = int((s + 1) / 0.5 + 0.999); print (c < 1 ? 1 : c) }')
+  awk -v n="$robots" -v s="$side" -v steps="$steps" -v cells="$cells" -v lib="$lib" -v occ="$occlusions" '
   BEGIN {
     h = s / 2
     printf "<?xml version=\"1.0\" ?>\n<argos-configuration>\n"
@@ -47,7 +51,7 @@ experiment() {
     printf "          <controller config=\"ref\" />\n        </e-puck>\n      </entity>\n    </distribute>\n"
     printf "  </arena>\n"
     printf "  <physics_engines>\n    <dynamics2d id=\"dyn2d\" />\n  </physics_engines>\n"
-    printf "  <media>\n    <range_and_bearing id=\"rab\" check_occlusions=\"true\" index=\"grid\" grid_size=\"%d, %d, 1\" />\n  </media>\n", cells, cells
+    printf "  <media>\n    <range_and_bearing id=\"rab\" check_occlusions=\"%s\" index=\"grid\" grid_size=\"%d, %d, 1\" />\n  </media>\n", occ, cells, cells
     printf "</argos-configuration>\n"
   }
   function wall(name, x, y, w, d) {
@@ -56,8 +60,13 @@ experiment() {
   }'
 }
 
+# A robot count (1 to 40,000: the short run needs a step) and a side in metres above 0.
+valid() {
+  [[ $1 =~ ^[1-9][0-9]*$ ]] && [ "$1" -le 40000 ] && [[ $2 =~ ^[0-9]+(\.[0-9]+)?$ ]] \
+    && awk -v s="$2" 'BEGIN { exit !(s > 0) }'
+}
 if [ "${1:-}" = "--experiment" ]; then
-  [ $# -eq 5 ] || usage
+  [ $# -eq 5 ] && valid "$2" "$3" && [[ $4 =~ ^[1-9][0-9]*$ ]] || usage
   experiment "$2" "$3" "$4" "$5"
   exit 0
 fi
@@ -65,7 +74,8 @@ fi
 prefix=$(cd "$1" && pwd)
 shift
 for size in "$@"; do
-  [[ $size =~ ^[1-9][0-9]*:[0-9]+(\.[0-9]+)?$ ]] || { echo "$0: $size: not robots:side_m (e.g. 100:9.487)" >&2; exit 2; }
+  [[ $size == *:* ]] && valid "${size%%:*}" "${size#*:}" \
+    || { echo "$0: $size: not robots:side_m (1 to 40,000 robots, a side above 0; e.g. 100:9.487)" >&2; exit 2; }
 done
 here=$(cd "$(dirname "$0")" && pwd)
 work=$(mktemp -d)
@@ -76,18 +86,20 @@ cmake -S "$here" -B "$work/build" -DARGOS_PREFIX="$prefix" > "$work/cmake.log" 2
   || { cat "$work/cmake.log" >&2; exit 1; }
 cmake --build "$work/build" > "$work/build.log" 2>&1 || { cat "$work/build.log" >&2; exit 1; }
 
-# Wall seconds of one run of `steps` steps.
+# Run `steps` steps of `robots` in `side` m; sets `elapsed` to its wall seconds. (Not called in
+# a command substitution, where `set -e` would not stop the script on a failure.)
 timed() {
   local robots=$1 side=$2 steps=$3 file="$work/run.argos"
   experiment "$robots" "$side" "$steps" "$work/build/libchapar_reference" > "$file"
   local start end
   start=$(date +%s.%N)
   "$prefix/bin/argos3" -c "$file" > "$work/argos.log" 2>&1 || { cat "$work/argos.log" >&2; exit 1; }
-  if [ -n "${ARGOS_LOGS:-}" ]; then cp "$work/argos.log" "$ARGOS_LOGS/argos-$robots-$steps.log"; fi
   end=$(date +%s.%N)
-  awk -v a="$start" -v b="$end" 'BEGIN { printf "%.4f", b - a }'
+  if [ -n "${ARGOS_LOGS:-}" ]; then cp "$work/argos.log" "$ARGOS_LOGS/argos-$robots-${side}m-$steps.log"; fi
+  elapsed=$(awk -v a="$start" -v b="$end" 'BEGIN { printf "%.4f", b - a }')
 }
 
+echo "ARGoS 3, one thread, occlusion checks $([ "${ARGOS_OCCLUSIONS:-0}" = 1 ] && echo on || echo off)"
 echo "| robots | arena | steps/s | short run | long run |"
 echo "|---|---|---|---|---|"
 for size in ${*:-10:3 100:9.487 1000:30 100:3}; do
@@ -95,8 +107,10 @@ for size in ${*:-10:3 100:9.487 1000:30 100:3}; do
   side=${size##*:}
   long=$(( 400000 / robots ))
   short=$(( long / 10 ))
-  t_short=$(timed "$robots" "$side" "$short")
-  t_long=$(timed "$robots" "$side" "$long")
+  timed "$robots" "$side" "$short"
+  t_short=$elapsed
+  timed "$robots" "$side" "$long"
+  t_long=$elapsed
   awk -v n="$robots" -v s="$side" -v a="$short" -v b="$long" -v ta="$t_short" -v tb="$t_long" \
     'BEGIN { printf "| %d | %g m | %.1f | %d steps, %.2f s | %d steps, %.2f s |\n", n, s, (b - a) / (tb - ta), a, ta, b, tb }'
 done
