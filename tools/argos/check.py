@@ -31,7 +31,7 @@ def want(what, got, expected):
 
 exp = root.find("framework/experiment")
 want("steps per second", exp.get("ticks_per_second"), "4")
-want("length (s)", float(exp.get("length")), steps / 4)
+want("length (s)", exp.get("length"), f"{steps / 4:.2f}")
 want("threads", root.find("framework/system").get("threads"), "0")
 want("controller library", root.find("controllers/chapar_reference").get("library"), "/lib/libchapar_reference")
 arena = root.find("arena")
@@ -52,11 +52,17 @@ want("arena grid", arena.get("positional_grid_size"), f"{cells}, {cells}, 1")
 want("physics", [e.tag for e in root.find("physics_engines")], ["dynamics2d"])
 # Bad arguments: no prefix, a prefix that is not a folder, sizes that are not robots:side_m.
 for bad in (
-    [], ["/nonexistent"], ["/", "abc"], ["/", "100:"], ["/", "0:3"], ["/", "10:0"], ["/", "50000:3"],
-    ["--experiment", "100"], ["--experiment", "a", "b", "c", "d"], ["--experiment", "10", "3", "0", "x"],
+    [], ["/nonexistent"], ["/", "abc"], ["/", "100:"], ["/", "0:3"], ["/", "10:0"], ["/", "10:0.2"],
+    ["/", "50000:3"], ["--experiment", "100"], ["--experiment", "a", "b", "c", "d"],
+    ["--experiment", "10", "3", "0", "x"],
 ):
     r = subprocess.run([str(here / "run.sh"), *bad], capture_output=True, text=True)
     want(f"exit code for {bad}", r.returncode, 2)
+# Bad settings, before anything is built.
+for var, value in (("ARGOS_OCCLUSIONS", "yes"), ("ARGOS_LOGS", "/nonexistent")):
+    r = subprocess.run([str(here / "run.sh"), "/", "10:3"], capture_output=True, text=True,
+                       env=dict(os.environ, **{var: value}))
+    want(f"exit code for {var}={value}", r.returncode, 2)
 if problems:
     sys.exit("tools/argos/run.sh --experiment: " + "; ".join(problems))
 print("tools/argos: the experiment file is as documented")

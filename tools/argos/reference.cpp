@@ -54,7 +54,7 @@ public:
       m_pcRadioOut->SetData(cData);
    }
 
-   // What each robot did, for a look at a run's log (run.sh keeps it in argos.log).
+   // What each robot did, for a look at a run's log (run.sh keeps the logs with ARGOS_LOGS).
    void Destroy() override {
       const CVector3& cPos = m_pcPosition->GetReading().Position;
       LOG << GetId() << ": " << m_unSteps << " steps, heard " << m_unHeardTotal << " packets, at "

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # ARGoS 3's steps per second on this machine for the swarms `chapar bench` runs
 # (tools/argos/README.md). Not part of the build; CI only checks the experiment file it writes
-# (`check.py`).
+# and the answers to bad arguments (`check.py`).
 #
 #   tools/argos/run.sh <ARGoS install prefix> [robots:side_m ...]
 #   tools/argos/run.sh --experiment <robots> <side_m> <steps> <controller library>
@@ -32,7 +32,7 @@ experiment() {
     h = s / 2
     printf "<?xml version=\"1.0\" ?>\n<argos-configuration>\n"
     printf "  <framework>\n    <system threads=\"0\" />\n"
-    printf "    <experiment length=\"%g\" ticks_per_second=\"4\" random_seed=\"1\" />\n  </framework>\n", steps / 4
+    printf "    <experiment length=\"%.2f\" ticks_per_second=\"4\" random_seed=\"1\" />\n  </framework>\n", steps / 4
     printf "  <controllers>\n    <chapar_reference id=\"ref\" library=\"%s\">\n", lib
     printf "      <actuators>\n        <differential_steering implementation=\"default\" />\n"
     printf "        <range_and_bearing implementation=\"default\" />\n      </actuators>\n"
@@ -60,11 +60,20 @@ experiment() {
   }'
 }
 
-# A robot count (1 to 40,000: the short run needs a step) and a side in metres above 0.
+# A robot count (1 to 40,000: the short run needs a step) and a side in metres above 0.2 (the
+# robots are placed 0.1 m from the walls).
 valid() {
   [[ $1 =~ ^[1-9][0-9]*$ ]] && [ "$1" -le 40000 ] && [[ $2 =~ ^[0-9]+(\.[0-9]+)?$ ]] \
-    && awk -v s="$2" 'BEGIN { exit !(s > 0) }'
+    && awk -v s="$2" 'BEGIN { exit !(s > 0.2) }'
 }
+case "${ARGOS_OCCLUSIONS:-0}" in
+  0 | 1) ;;
+  *) echo "$0: ARGOS_OCCLUSIONS=${ARGOS_OCCLUSIONS}: 0 or 1" >&2; exit 2 ;;
+esac
+if [ -n "${ARGOS_LOGS:-}" ] && [ ! -d "$ARGOS_LOGS" ]; then
+  echo "$0: ARGOS_LOGS=$ARGOS_LOGS: not a folder" >&2
+  exit 2
+fi
 if [ "${1:-}" = "--experiment" ]; then
   [ $# -eq 5 ] && valid "$2" "$3" && [[ $4 =~ ^[1-9][0-9]*$ ]] || usage
   experiment "$2" "$3" "$4" "$5"
@@ -75,7 +84,7 @@ prefix=$(cd "$1" && pwd)
 shift
 for size in "$@"; do
   [[ $size == *:* ]] && valid "${size%%:*}" "${size#*:}" \
-    || { echo "$0: $size: not robots:side_m (1 to 40,000 robots, a side above 0; e.g. 100:9.487)" >&2; exit 2; }
+    || { echo "$0: $size: not robots:side_m (1 to 40,000 robots, a side above 0.2; e.g. 100:9.487)" >&2; exit 2; }
 done
 here=$(cd "$(dirname "$0")" && pwd)
 work=$(mktemp -d)
