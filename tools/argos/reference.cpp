@@ -1,7 +1,7 @@
 // The robots of the ARGoS reference run (tools/argos/README.md): e-pucks that wander, turn away
 // from what their proximity sensors see, and broadcast a short payload on the range-and-bearing
-// radio every step while reading everything they hear. Deliberately lighter than chapar's
-// controllers (no tables, no decisions), so that the comparison errs in ARGoS's favour.
+// radio every step while reading everything they hear. Less work than chapar's controllers (no
+// tables, no decisions).
 #include <argos3/core/control_interface/ci_controller.h>
 #include <argos3/core/utility/logging/argos_log.h>
 #include <argos3/core/utility/math/vector2.h>

@@ -23,8 +23,7 @@ usage() {
 # `steps` steps of 250 ms, its controller from `lib` (a path without the .so).
 experiment() {
   local robots=$1 side=$2 steps=$3 lib=$4
-  local cells occlusions=false
-  [ "${ARGOS_OCCLUSIONS:-0}" = 1 ] && occlusions=true
+  local cells
   # Grid cells of at most the radio's range over the whole arena (the walls' margin included).
   cells=$(awk -v s="$side" 'BEGIN { c = int((s + 1) / 0.5 + 0.999); print (c < 1 ? 1 : c) }')
   awk -v n="$robots" -v s="$side" -v steps="$steps" -v cells="$cells" -v lib="$lib" -v occ="$occlusions" '
@@ -67,7 +66,8 @@ valid() {
     && awk -v s="$2" 'BEGIN { exit !(s > 0.2) }'
 }
 case "${ARGOS_OCCLUSIONS:-0}" in
-  0 | 1) ;;
+  0) occlusions=false ;;
+  1) occlusions=true ;;
   *) echo "$0: ARGOS_OCCLUSIONS=${ARGOS_OCCLUSIONS}: 0 or 1" >&2; exit 2 ;;
 esac
 if [ -n "${ARGOS_LOGS:-}" ] && [ ! -d "$ARGOS_LOGS" ]; then
@@ -90,7 +90,7 @@ here=$(cd "$(dirname "$0")" && pwd)
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 export LD_LIBRARY_PATH="$prefix/lib/argos3:${LD_LIBRARY_PATH:-}"
-export ARGOS_PLUGIN_PATH="$prefix/lib/argos3:$work/build"
+export ARGOS_PLUGIN_PATH="$prefix/lib/argos3"
 cmake -S "$here" -B "$work/build" -DARGOS_PREFIX="$prefix" > "$work/cmake.log" 2>&1 \
   || { cat "$work/cmake.log" >&2; exit 1; }
 cmake --build "$work/build" > "$work/build.log" 2>&1 || { cat "$work/build.log" >&2; exit 1; }
@@ -108,7 +108,7 @@ timed() {
   elapsed=$(awk -v a="$start" -v b="$end" 'BEGIN { printf "%.4f", b - a }')
 }
 
-echo "ARGoS 3, one thread, occlusion checks $([ "${ARGOS_OCCLUSIONS:-0}" = 1 ] && echo on || echo off)"
+echo "ARGoS 3, one thread, occlusion checks: $occlusions"
 echo "| robots | arena | steps/s | short run | long run |"
 echo "|---|---|---|---|---|"
 for size in ${*:-10:3 100:9.487 1000:30 100:3}; do
