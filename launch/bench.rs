@@ -18,7 +18,7 @@
 //! The arena and the spots scale with the number of workers (constant density): for N workers
 //! the arena is 3·√(N/10) m square with 6·N/10 spots (the paper's 3 x 3 m and 6 spots at N = 10),
 //! 3·N/10 couriers, and for method 3 a chain of stations 0.75 m apart across the middle (range
-//! 1 m), for method 4 one station whose range covers the arena.
+//! 1 m), for method 4 one omniscient station whose range covers the arena.
 
 use std::fmt::Write as _;
 use std::sync::Arc;
@@ -124,7 +124,7 @@ pub fn scaled_scenario(n: u32, ticks: u64) -> String {
     }
     let _ = writeln!(
         s,
-        "[[stations]]\ncenter_m = [{}, {}]\nrange_m = {}\nmethods = [\"centralized\"]",
+        "[[stations]]\ncenter_m = [{}, {}]\nrange_m = {}\nomniscient = true\nmethods = [\"centralized\"]",
         side / 2.0,
         side / 2.0 + 0.01,
         side * 0.75

@@ -202,7 +202,7 @@ pub struct Knob {
 
 /// The values of ours that the paper's conclusions might depend on, each varied one at a time
 /// around the paper scenarios' defaults (`chapar experiment sensitivity`).
-pub const KNOBS: [Knob; 8] = [
+pub const KNOBS: [Knob; 7] = [
     Knob {
         name: "run_ticks",
         what: "run length (ticks; the threshold is at 250)",
@@ -242,14 +242,6 @@ pub const KNOBS: [Knob; 8] = [
         levels: &[100.0, 250.0, 500.0, 100000.0],
         default: 500.0,
         integer: true,
-    },
-    Knob {
-        name: "receive_range",
-        what: "station receive range (x the station's own range; 0: hears only senders that reach it, K1)",
-        path: "stations[].receive_range_m",
-        levels: &[0.0, 0.5, 1.0],
-        default: 1.0,
-        integer: false,
     },
     Knob {
         name: "hop_category_width",

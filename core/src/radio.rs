@@ -1,9 +1,11 @@
 //! The radio medium: who hears whom (`docs/design.md` "Radio medium").
 //!
 //! Messages are opaque bytes here. A message is delivered to every live receiver within the
-//! *sender's* range (per role; stations have their own), and to every receiver with a receive
-//! range of its own (a station's sensitive receiver, PAPER K1) within that receive range; unless
-//! an obstacle occludes the line (optional) or the seeded loss draw drops it (optional).
+//! *sender's* range (per role; stations have their own): a receiver does not hear farther
+//! because it is a station (PAPER X4). The one exception is a receiver with a receive range of
+//! its own, which hears any sender that close: only PAPER K1's "omniscient" station has one,
+//! named as such in the scenario (`stations[].omniscient`). Unless an obstacle occludes the
+//! line (optional) or the seeded loss draw drops it (optional).
 //! Oversized payloads are dropped and counted. Deliveries are made in sender order, so every
 //! inbox lists its messages in ascending agent index. Neighbour search uses a uniform grid, not
 //! all pairs; the few receivers with a receive range are checked one by one.
@@ -80,7 +82,8 @@ impl RadioCounters {
 pub struct Node {
     pub pos: Vec2,
     pub alive: bool,
-    /// A receiver that hears any sender this close, whatever the sender's range (0: none).
+    /// A receiver that hears any sender this close, whatever the sender's range (0: none; only
+    /// an omniscient station has one, PAPER K1).
     pub rx_range_m: f64,
 }
 

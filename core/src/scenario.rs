@@ -204,7 +204,10 @@ struct RawCouriers {
 struct RawStation {
     center_m: [f64; 2],
     range_m: f64,
-    receive_range_m: Option<f64>,
+    omniscient: Option<bool>,
+    /// Read only to refuse it with a hint: a receiver no longer hears farther than a sender
+    /// transmits (PAPER X4).
+    receive_range_m: Option<toml::Value>,
     methods: Vec<Method>,
 }
 
@@ -368,11 +371,19 @@ pub struct StationDef {
     pub center: Vec2,
     /// Transmit range: who hears the station.
     pub range_m: f64,
-    /// Receive range: the station hears any sender this close, whatever the sender's own range
-    /// (PAPER K1, our reading of "omniscient"; default: `range_m`). 0: only senders whose own
-    /// range reaches the station.
-    pub receive_range_m: f64,
+    /// PAPER K1's "omniscient" station: it hears every sender in the arena, whatever the
+    /// sender's own range — the one receiver of the radio that hears farther than a sender
+    /// transmits (PAPER X4). Off: the station hears what reaches it, as every receiver does.
+    pub omniscient: bool,
     pub methods: Vec<Method>,
+}
+
+impl StationDef {
+    /// How far from the station a sender of range `sender_range_m` is heard by it: its own
+    /// range (PAPER X4), or anywhere if the station is omniscient (PAPER K1).
+    pub fn hears_from(&self, sender_range_m: f64) -> f64 {
+        if self.omniscient { f64::INFINITY } else { sender_range_m }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -1015,11 +1026,11 @@ impl Validator<'_> {
             let field = format!("stations[{i}]");
             let center = self.point(&format!("{field}.center_m"), s.center_m, &arena)?;
             let range_m = self.positive(&format!("{field}.range_m"), s.range_m)?;
-            let receive_range_m = s.receive_range_m.unwrap_or(range_m);
-            if !(receive_range_m.is_finite() && receive_range_m >= 0.0) {
+            if s.receive_range_m.is_some() {
                 return Err(self.err(
                     format!("{field}.receive_range_m"),
-                    format!("must be a finite number ≥ 0, got {receive_range_m}"),
+                    "no longer exists: a station hears a sender only within the sender's own range (PAPER X4); \
+                     for method 4's station that hears the whole arena, write `omniscient = true` (PAPER K1)",
                 ));
             }
             if s.methods.is_empty() {
@@ -1038,7 +1049,7 @@ impl Validator<'_> {
                 id: i as u16 + 1,
                 center,
                 range_m,
-                receive_range_m,
+                omniscient: s.omniscient.unwrap_or(false),
                 methods: s.methods.clone(),
             });
         }

@@ -386,7 +386,9 @@ impl Event {
 pub struct AgentInfo {
     pub agent: AgentRef,
     pub radio_range_m: f64,
-    /// Stations: they hear any sender this close (PAPER K1); 0 for robots.
+    /// An omniscient station (PAPER K1) hears any sender this close, whatever the sender's
+    /// own range: the whole arena; 0 for every other agent, which hears a sender only within
+    /// the sender's range (PAPER X4).
     pub receive_range_m: f64,
     /// Wheel-speed limit; 0 for stations.
     pub max_wheel_rad_s: f64,
@@ -520,7 +522,11 @@ impl World {
                 Role::Station => AgentInfo {
                     agent,
                     radio_range_m: stations.iter().find(|s| s.id == agent.id).map_or(1.0, |s| s.range_m),
-                    receive_range_m: stations.iter().find(|s| s.id == agent.id).map_or(0.0, |s| s.receive_range_m),
+                    receive_range_m: if stations.iter().any(|s| s.id == agent.id && s.omniscient) {
+                        sc.arena.size().norm()
+                    } else {
+                        0.0
+                    },
                     max_wheel_rad_s: 0.0,
                     battery_ticks: f64::INFINITY,
                     speed_mps: 0.0,
@@ -720,7 +726,7 @@ impl World {
                 .stations_for(self.method)
                 .min_by(|a, b| (a.center - t.goal).norm().total_cmp(&(b.center - t.goal).norm()))
                 .is_some_and(|st| {
-                    let both_ways = st.range_m.min(self.info[i].radio_range_m.max(st.receive_range_m));
+                    let both_ways = st.range_m.min(st.hears_from(self.info[i].radio_range_m));
                     (st.center - pos).norm() <= both_ways
                 }),
         }

@@ -29,8 +29,8 @@ pub struct CourierParams {
     pub drive: Drive,
     pub range_m: f64,
     /// Station positions under this method, each with the distance at which the courier and
-    /// the station hear each other: the station's range, and the farther of the courier's range
-    /// and the station's receive range (PAPER K1).
+    /// the station hear each other: the nearer of the station's range and the courier's (an
+    /// omniscient station hears the courier anywhere, PAPER K1).
     pub stations: Vec<([f64; 2], f64)>,
 }
 
@@ -57,7 +57,7 @@ impl CourierParams {
             range_m: sc.radio.courier_range_m,
             stations: sc
                 .stations_for(method)
-                .map(|s| ([s.center.x, s.center.y], s.range_m.min(sc.radio.courier_range_m.max(s.receive_range_m))))
+                .map(|s| ([s.center.x, s.center.y], s.range_m.min(s.hears_from(sc.radio.courier_range_m))))
                 .collect(),
         }
     }

@@ -514,18 +514,18 @@ fn k1_station_sends_its_table_when_it_changes() {
 }
 
 #[test]
-fn k1_the_central_station_hears_the_whole_arena_and_tells_it() {
+fn k1_the_omniscient_station_hears_the_whole_arena_and_tells_it_x4_another_hears_what_reaches_it() {
     // Two workers in opposite corners, far outside each other's range and outside each
-    // other's reach of the station by their own 0.5 m; no couriers. By default the station's
-    // receive range is its range (2.2 m): it hears the first worker's table and sends it to the
-    // second. With `receive_range_m = 0` it hears neither.
+    // other's reach of the station by their own 0.5 m; no couriers. The omniscient station
+    // (PAPER K1) hears the first worker's table and sends it to the second with its 2.2 m. A
+    // station that is not omniscient hears only what reaches it (PAPER X4): neither.
     let text = |rx: &str| {
         format!(
             "{}\n[[stations]]\ncenter_m = [1.5, 1.5]\nrange_m = 2.2\n{rx}methods = [\"centralized\"]\n",
             ONE_SPOT.replace("count = 1", "count = 2\nforaging_threshold_ticks = 1000")
         )
     };
-    for (rx, expect) in [("", true), ("receive_range_m = 0.0\n", false)] {
+    for (rx, expect) in [("omniscient = true\n", true), ("", false), ("omniscient = false\n", false)] {
         let sc = scenario(&text(rx));
         let mut sim = Simulation::new(sc, Method::CENTRALIZED);
         place(&mut sim, 0, [0.2, 0.2], 0.0);
@@ -535,7 +535,7 @@ fn k1_the_central_station_hears_the_whole_arena_and_tells_it() {
         }
         sim.run(Some(12));
         let knows = |i: usize| !sim.agents()[i].table().is_empty();
-        assert_eq!((knows(2), knows(1)), (expect, expect), "receive range {rx:?}: station, far worker");
+        assert_eq!((knows(2), knows(1)), (expect, expect), "{rx:?}: station, far worker");
     }
 }
 

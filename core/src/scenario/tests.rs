@@ -110,12 +110,20 @@ fn the_values_of_ours_have_their_defaults_and_are_checked() {
     assert_eq!(sc.method.retry_wait_ticks, defaults::RETRY_WAIT_TICKS);
     assert_eq!(sc.method.trip_deadline, TripDeadline { factor: 3.0, slack_s: 60.0 });
     assert!(sc.method.courier_visit_stagger);
-    assert_eq!(sc.stations[0].receive_range_m, sc.stations[0].range_m, "K1: hears as far as it sends");
+    assert!(!sc.stations[0].omniscient, "X4: a station hears what reaches it, unless named omniscient");
+    assert_eq!(sc.stations[0].hears_from(0.5), 0.5, "X4: as far as the sender transmits");
+    let omni = Scenario::from_toml(&replaced("range_m = 1.0", "range_m = 1.0\nomniscient = true"), "o.toml")
+        .expect("valid");
+    assert!(omni.stations[0].omniscient);
+    assert_eq!(omni.stations[0].hears_from(0.5), f64::INFINITY, "K1: it hears the whole arena");
+    // The receive range of the release before is refused, with what to write instead.
+    let e = err(&replaced("range_m = 1.0", "range_m = 1.0\nreceive_range_m = 1.0"));
+    assert_eq!(e.field, "stations[0].receive_range_m", "{e}");
+    assert!(e.reason.contains("omniscient = true") && e.reason.contains("X4"), "{e}");
     for (from, to, field) in [
         ("count = 10", "count = 10\nrecharge_per_tick = 0.0", "workers.recharge_per_tick"),
         ("count = 10", "count = 10\nsurvey_max_ticks = 0", "workers.survey_max_ticks"),
-        ("range_m = 1.0", "range_m = 1.0\nreceive_range_m = -1.0", "stations[0].receive_range_m"),
-        ("range_m = 1.0", "range_m = 1.0\nreceive_range_m = nan", "stations[0].receive_range_m"),
+        ("range_m = 1.0", "range_m = 1.0\nomniscient = 1", "stations[0].omniscient"),
         ("worker_range_m = 0.5", "worker_range_m = 0.5\nloss_probability = 1.5", "radio.loss_probability"),
         ("worker_range_m = 0.5", "worker_range_m = 0.5\nloss_probability = -0.1", "radio.loss_probability"),
         ("worker_range_m = 0.5", "worker_range_m = 0.5\nloss_probability = nan", "radio.loss_probability"),
