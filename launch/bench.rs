@@ -18,7 +18,8 @@
 //! The arena and the spots scale with the number of workers (constant density): for N workers
 //! the arena is 3·√(N/10) m square with 6·N/10 spots (the paper's 3 x 3 m and 6 spots at N = 10),
 //! 3·N/10 couriers, and for method 3 a chain of stations 0.75 m apart across the middle (range
-//! 1 m), for method 4 one omniscient station whose range covers the arena.
+//! 0.8 m, each just reaching the next, as in the paper's scenario), for method 4 one omniscient
+//! station whose range covers the arena.
 
 use std::fmt::Write as _;
 use std::sync::Arc;
@@ -117,7 +118,7 @@ pub fn scaled_scenario(n: u32, ticks: u64) -> String {
     for i in 0..chain {
         let _ = writeln!(
             s,
-            "[[stations]]\ncenter_m = [{}, {}]\nrange_m = 1.0\nmethods = [\"decentralized\"]",
+            "[[stations]]\ncenter_m = [{}, {}]\nrange_m = 0.8\nmethods = [\"decentralized\"]",
             0.25 + 0.75 * f64::from(i) + 0.375,
             side / 2.0 + 0.01
         );
