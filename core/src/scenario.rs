@@ -59,6 +59,18 @@ pub enum ChaparWorkers {
     Dynamic,
 }
 
+/// When a station sends its table (PAPER K1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StationSends {
+    /// The paper's: when it receives a message "not similar to its private message" — one that
+    /// changed its table, or one that lacks something of it (so that a courier visiting to
+    /// update its table, PAPER C2, is answered).
+    OnDifference,
+    /// The other reading: only when what it heard changed its table.
+    OnChange,
+}
+
 /// Kinds of agent processes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -196,7 +208,17 @@ struct RawCouriers {
     #[serde(default)]
     count: u32,
     speed_mps: Option<f64>,
+    battery_ticks: Option<RawBattery>,
+    return_ticks: Option<u64>,
     controller: Option<String>,
+}
+
+/// A battery's size: ticks of operation, or `"unlimited"`.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum RawBattery {
+    Ticks(u64),
+    Word(String),
 }
 
 #[derive(Debug, Deserialize)]
@@ -235,6 +257,10 @@ struct RawMethod {
     retry_wait_ticks: Option<u64>,
     trip_deadline_factor: Option<f64>,
     trip_deadline_slack_s: Option<f64>,
+    station_sends: Option<StationSends>,
+    station_flood_period_ticks: Option<u64>,
+    merge_hops: Option<crate::table::HopRule>,
+    claims: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -292,6 +318,14 @@ pub mod defaults {
     pub const COURIER_VISIT_STAGGER: bool = true;
     /// A survey of a new spot that takes longer than this gives up (ours, PAPER M2).
     pub const SURVEY_MAX_TICKS: u64 = 150;
+    /// PAPER K1: stations answer a message "not similar to" their table.
+    pub const STATION_SENDS: super::StationSends = super::StationSends::OnDifference;
+    /// Stations flood periodically too: ours, off (PAPER K1 says only when a message differs).
+    pub const STATION_FLOOD_PERIOD_TICKS: u64 = 0;
+    /// PAPER M3: a row "will be replaced", whole.
+    pub const MERGE_HOPS: crate::table::HopRule = crate::table::HopRule::Received;
+    /// The paper's message has ten fields: no claim.
+    pub const CLAIMS: bool = false;
     /// Ticks of random walk between two decisions that found nothing (ours, PAPER W7).
     pub const RETRY_WAIT_TICKS: u64 = 25;
     /// A trip to a chosen spot is given up after this many times the straight walk's ticks,
@@ -360,6 +394,12 @@ impl Workers {
 pub struct Couriers {
     pub count: u16,
     pub speed_mps: f64,
+    /// Ours (the paper is silent): the courier's battery in ticks of operation, infinite for
+    /// `"unlimited"`. Default: a worker's whole battery (the same e-puck battery).
+    pub battery_ticks: f64,
+    /// Ours: a courier goes to recharge when this much is left. Default: the workers' return
+    /// part scaled by the speeds (the same way home, covered faster).
+    pub return_ticks: f64,
     /// The program each courier runs instead of ours (as [`Workers::controller`]).
     pub controller: Option<std::path::PathBuf>,
 }
@@ -410,6 +450,16 @@ pub struct MethodParams {
     pub retry_wait_ticks: u64,
     /// When a trip is given up (PAPER W7).
     pub trip_deadline: TripDeadline,
+    /// When stations send their table (PAPER K1).
+    pub station_sends: StationSends,
+    /// Ours: stations also flood every this many ticks, as robots do (0: never).
+    pub station_flood_period_ticks: u64,
+    /// The hop count of a row replaced by a merge (PAPER M3).
+    pub merge_hops: crate::table::HopRule,
+    /// Ours: a deployed worker's flood carries a claim (the spot it works in, since when), an
+    /// eleventh field the paper's message does not have, by which the workers of a spot over
+    /// its capacity find out who joined last (PAPER W7, our reading).
+    pub claims: bool,
 }
 
 /// A trip is given up after `factor` x the straight walk's ticks + `slack_s` (PAPER W7, ours).
@@ -1014,10 +1064,35 @@ impl Validator<'_> {
         if raw.couriers.count > 10_000 {
             return Err(self.err("couriers.count", format!("at most 10000, got {}", raw.couriers.count)));
         }
+        let courier_speed =
+            self.positive("couriers.speed_mps", raw.couriers.speed_mps.unwrap_or(defaults::COURIER_SPEED_MPS))?;
+        let battery_ticks = match &raw.couriers.battery_ticks {
+            None => workers.battery_ticks(),
+            Some(RawBattery::Ticks(t)) if *t >= 1 => *t as f64,
+            Some(RawBattery::Word(w)) if w == "unlimited" => f64::INFINITY,
+            Some(other) => {
+                let got = match other {
+                    RawBattery::Ticks(t) => t.to_string(),
+                    RawBattery::Word(w) => format!("\"{w}\""),
+                };
+                return Err(self.err("couriers.battery_ticks", format!("a number of ticks ≥ 1 or \"unlimited\", got {got}")));
+            }
+        };
+        let return_ticks = match raw.couriers.return_ticks {
+            Some(t) => t as f64,
+            None => (workers.return_ticks as f64 * workers.speed_mps / courier_speed).ceil(),
+        };
+        if return_ticks >= battery_ticks {
+            return Err(self.err(
+                "couriers.return_ticks",
+                format!("{return_ticks} is not less than the battery ({battery_ticks} ticks)"),
+            ));
+        }
         let couriers = Couriers {
             count: raw.couriers.count as u16,
-            speed_mps: self
-                .positive("couriers.speed_mps", raw.couriers.speed_mps.unwrap_or(defaults::COURIER_SPEED_MPS))?,
+            speed_mps: courier_speed,
+            battery_ticks,
+            return_ticks,
             controller: self.controller("couriers.controller", raw.couriers.controller.as_deref())?,
         };
 
@@ -1126,6 +1201,10 @@ impl Validator<'_> {
                     v
                 },
             },
+            station_sends: m.station_sends.unwrap_or(defaults::STATION_SENDS),
+            station_flood_period_ticks: m.station_flood_period_ticks.unwrap_or(defaults::STATION_FLOOD_PERIOD_TICKS),
+            merge_hops: m.merge_hops.unwrap_or(defaults::MERGE_HOPS),
+            claims: m.claims.unwrap_or(defaults::CLAIMS),
         };
 
         let mut faults = Vec::new();

@@ -10,10 +10,12 @@
 //!
 //! ## Merge (PAPER M3)
 //! Rows of the received table are taken in the sender's order. A row we do not have is appended
-//! with hop + 1. A row we have is replaced when the received time is greater. *Reading:* the
-//! replacement takes the received state (occupied, centre, capacity, deployed, needed, time) but
-//! keeps the smaller of our hop count and the received one + 1, so that hops measure the relay
-//! distance from the discoverer rather than the number of updates a row has been through.
+//! with hop + 1. A row we have is replaced when the received time is greater: by default whole,
+//! its hop count the received one + 1, as the paper says ("it will be replaced"). Ours, a
+//! scenario value ([`HopRule::Smaller`], `method.merge_hops = "smaller"`): the replacement takes
+//! the received state but keeps the smaller of our hop count and the received one + 1, so that
+//! hops measure the relay distance from the discoverer rather than from the last robot that
+//! updated the row.
 
 use serde::{Deserialize, Serialize};
 
@@ -427,6 +429,18 @@ struct Seek {
     read: usize,
 }
 
+/// PAPER M3: the hop count a replaced row gets.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HopRule {
+    /// The paper's: the received row replaces ours whole, its hop count one more than the
+    /// sender's.
+    #[default]
+    Received,
+    /// Ours: the received state with the smaller of our hop count and the received one + 1.
+    Smaller,
+}
+
 /// What a merge changed.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct MergeOutcome {
@@ -603,13 +617,38 @@ impl Table {
         }
     }
 
-    /// PAPER M3: merge a received table (see the module docs).
+    /// PAPER M3: merge a received table by the paper's hop rule (see the module docs).
     pub fn merge(&mut self, received: &[Row]) -> MergeOutcome {
+        self.merge_by(received, HopRule::Received)
+    }
+
+    /// PAPER M3: merge a received table, replaced rows getting their hop count by `hops`.
+    pub fn merge_by(&mut self, received: &[Row], hops: HopRule) -> MergeOutcome {
         let mut out = MergeOutcome::default();
         for r in received {
-            self.merge_row(r, &mut out);
+            self.merge_row(r, hops, &mut out);
         }
         out
+    }
+
+    /// Whether `received` (a sender's table) lacks something of ours: a row of ours that no
+    /// received row of the same spot matches at the same time or later. `covered` is scratch
+    /// space. With [`Table::merge_by`] of the same rows it tells whether the two tables differ
+    /// (PAPER K1: a station answers a message "not similar to its private message").
+    pub fn lacks(&self, received: &[Row], covered: &mut Vec<bool>) -> bool {
+        covered.clear();
+        covered.resize(self.rows.len(), false);
+        let mut left = self.rows.len();
+        for r in received {
+            if let Some(i) = self.find(r.color, r.center())
+                && !covered[i]
+                && r.time >= self.rows[i].time
+            {
+                covered[i] = true;
+                left -= 1;
+            }
+        }
+        left > 0
     }
 
     /// How many merges moved a row's centre so far.
@@ -629,7 +668,7 @@ impl Table {
     /// moved near another row's may now be matched first), hence the counts of moves. Most
     /// rows heard are unchanged since the sender's table the receiver merged last: nine in ten
     /// at 1,000 workers, three in four at 100.
-    pub fn merge_changed(&mut self, received: &[Row], since: &[u64], after: u64) -> MergeOutcome {
+    pub fn merge_changed(&mut self, received: &[Row], since: &[u64], after: u64, hops: HopRule) -> MergeOutcome {
         debug_assert_eq!(received.len(), since.len(), "a message number for every row");
         let moves = self.moves;
         let mut out = MergeOutcome::default();
@@ -648,19 +687,22 @@ impl Table {
                 }
                 continue;
             }
-            self.merge_row(r, &mut out);
+            self.merge_row(r, hops, &mut out);
         }
         out
     }
 
     /// PAPER M3 for one received row.
-    fn merge_row(&mut self, r: &Row, out: &mut MergeOutcome) {
+    fn merge_row(&mut self, r: &Row, rule: HopRule, out: &mut MergeOutcome) {
         match self.find(r.color, r.center()) {
             Some(i) => {
                 if r.time > self.rows[i].time
                     && let Some(mine) = self.edit(i)
                 {
-                    let hops = mine.hops.min(r.hops.saturating_add(1));
+                    let hops = match rule {
+                        HopRule::Received => r.hops.saturating_add(1),
+                        HopRule::Smaller => mine.hops.min(r.hops.saturating_add(1)),
+                    };
                     let moves = (mine.x_m.to_bits(), mine.y_m.to_bits()) != (r.x_m.to_bits(), r.y_m.to_bits());
                     *mine = Row { hops, ..*r };
                     self.places.moved(i, r);
@@ -1450,11 +1492,42 @@ mod tests {
         newer.deployed = 2;
         newer.needed = 1;
         newer.hops = 3;
+        let before = mine.clone();
         let out = mine.merge(&[newer]);
         assert_eq!(out.replaced, 1);
         let r = mine.rows()[0];
         assert_eq!((r.deployed, r.needed, r.time), (2, 1, 9));
-        assert_eq!(r.hops, 0, "hops keep the shorter relay distance");
+        assert_eq!(r.hops, 4, "the paper's: replaced whole, one hop more than the sender's");
+        // Ours: the received state, the shorter relay distance kept.
+        let mut ours = before;
+        assert_eq!(ours.merge_by(&[newer], HopRule::Smaller).replaced, 1);
+        let r = ours.rows()[0];
+        assert_eq!((r.deployed, r.needed, r.time, r.hops), (2, 1, 9, 0));
+        // Ours at 7 hops, the received row at 2: both rules give 3.
+        let mut close = Table::new();
+        close.discover(Row { hops: 7, ..row(Color::Green, 0.5, 0.5, 1) });
+        assert_eq!(close.clone().merge(&[Row { hops: 2, ..newer }]).replaced, 1);
+        for rule in [HopRule::Received, HopRule::Smaller] {
+            let mut t = close.clone();
+            t.merge_by(&[Row { hops: 2, ..newer }], rule);
+            assert_eq!(t.rows()[0].hops, 3, "{rule:?}");
+        }
+    }
+
+    #[test]
+    fn k1_a_table_lacks_what_no_row_received_matches_at_the_same_time_or_later() {
+        let mut mine = Table::new();
+        mine.discover(row(Color::Green, 0.5, 0.5, 5));
+        mine.discover(row(Color::Black, 2.0, 2.0, 7));
+        let mut covered = Vec::new();
+        let (g, b) = (row(Color::Green, 0.51, 0.5, 5), row(Color::Black, 2.0, 2.01, 7));
+        assert!(!mine.lacks(&[g, b], &mut covered), "both rows, as new as ours");
+        assert!(!mine.lacks(&[b, Row { time: 9, ..g }, row(Color::Green, 2.5, 0.5, 1)], &mut covered), "newer, more");
+        assert!(mine.lacks(&[g], &mut covered), "the black row is missing");
+        assert!(mine.lacks(&[g, Row { time: 6, ..b }], &mut covered), "the black row is older");
+        assert!(mine.lacks(&[], &mut covered));
+        assert!(mine.lacks(&[g, g], &mut covered), "one row received twice covers one row of ours");
+        assert!(!Table::new().lacks(&[], &mut covered), "an empty table lacks nothing");
     }
 
     #[test]
@@ -1583,13 +1656,17 @@ mod tests {
     }
 
     /// PAPER M3 as the module docs state it, over a plain vector searched row by row: the
-    /// reference that [`Table::merge`] (through [`Table::find`]'s layout) must equal.
-    fn merge_by_scan(rows: &mut Vec<Row>, received: &[Row]) -> MergeOutcome {
+    /// reference that [`Table::merge_by`] (through [`Table::find`]'s layout) must equal.
+    fn merge_by_scan(rows: &mut Vec<Row>, received: &[Row], rule: HopRule) -> MergeOutcome {
         let mut out = MergeOutcome::default();
         for r in received {
             match find_by_scan(rows, r.color, r.center()) {
                 Some(i) if r.time > rows[i].time => {
-                    rows[i] = Row { hops: rows[i].hops.min(r.hops.saturating_add(1)), ..*r };
+                    let hops = match rule {
+                        HopRule::Received => r.hops.saturating_add(1),
+                        HopRule::Smaller => rows[i].hops.min(r.hops.saturating_add(1)),
+                    };
+                    rows[i] = Row { hops, ..*r };
                     out.replaced += 1;
                 }
                 Some(_) => {}
@@ -1836,7 +1913,9 @@ mod tests {
         fn merge_and_find_equal_the_row_by_row_search(
             tables in proptest::collection::vec(proptest::collection::vec(crowded_row(), 0..24), 1..6),
             queries in proptest::collection::vec(crowded_row(), 0..16),
+            smaller in proptest::prelude::any::<bool>(),
         ) {
+            let rule = if smaller { HopRule::Smaller } else { HopRule::Received };
             let (mut t, mut reference) = (Table::new(), Vec::new());
             // Bit for bit (a row whose centre is not a number is not equal to itself).
             let bytes = |rows: &[Row]| {
@@ -1845,7 +1924,7 @@ mod tests {
                 out
             };
             for received in &tables {
-                proptest::prop_assert_eq!(t.merge(received), merge_by_scan(&mut reference, received));
+                proptest::prop_assert_eq!(t.merge_by(received, rule), merge_by_scan(&mut reference, received, rule));
                 proptest::prop_assert_eq!(bytes(t.rows()), bytes(&reference));
             }
             for q in queries.iter().chain(&reference) {

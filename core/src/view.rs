@@ -71,7 +71,7 @@ pub struct AgentState {
     pub status: Status,
     /// The color a worker forages for (PAPER W1, PAPER D1); none for couriers and stations.
     pub color: Option<Color>,
-    /// Battery left in ticks; none when unlimited (couriers, stations).
+    /// Battery left in ticks; none when unlimited (stations; couriers with an unlimited battery).
     pub energy_ticks: Option<f64>,
     pub alive: bool,
 }
@@ -210,12 +210,11 @@ mod tests {
         assert!(working > 0, "some robots work in spots within 1500 ticks");
         let workers = snap.agents.iter().filter(|a| a.role == Role::Worker);
         assert!(workers.clone().all(|a| a.color.is_some() && a.energy_ticks.is_some()));
-        assert!(
-            snap.agents
-                .iter()
-                .filter(|a| a.role != Role::Worker)
-                .all(|a| a.color.is_none() && a.energy_ticks.is_none())
-        );
+        assert!(snap.agents.iter().filter(|a| a.role != Role::Worker).all(|a| a.color.is_none()));
+        // Couriers have a battery (ours, `couriers.battery_ticks`), stations none.
+        for a in snap.agents.iter().filter(|a| a.role != Role::Worker) {
+            assert_eq!(a.energy_ticks.is_some(), a.role == Role::Courier, "{:?}", a.role);
+        }
     }
 
     #[test]

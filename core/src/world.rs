@@ -392,7 +392,7 @@ pub struct AgentInfo {
     pub receive_range_m: f64,
     /// Wheel-speed limit; 0 for stations.
     pub max_wheel_rad_s: f64,
-    /// Battery capacity in ticks; infinite for couriers and stations.
+    /// Battery capacity in ticks; infinite for stations (and couriers if the scenario says so).
     pub battery_ticks: f64,
     /// Cruise speed (trips' deadlines); 0 for stations.
     pub speed_mps: f64,
@@ -516,7 +516,7 @@ impl World {
                     radio_range_m: sc.radio.courier_range_m,
                     receive_range_m: 0.0,
                     max_wheel_rad_s: courier_wheel,
-                    battery_ticks: f64::INFINITY,
+                    battery_ticks: sc.couriers.battery_ticks,
                     speed_mps: sc.couriers.speed_mps,
                 },
                 Role::Station => AgentInfo {

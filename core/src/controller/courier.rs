@@ -3,6 +3,8 @@
 //! table gains a row it goes straight to the nearest station, hands over its table and merges
 //! the station's. In method 3 it also visits the nearest station every
 //! `courier_visit_period_ticks` (PAPER C2); in method 4 it goes only on new rows (PAPER K2).
+//! Its battery is a value of ours (the paper is silent): when only `couriers.return_ticks` are
+//! left it goes to the nearest charger and recharges until full, as a worker does (PAPER W3).
 
 use serde::{Deserialize, Serialize};
 
@@ -32,6 +34,13 @@ pub struct CourierParams {
     /// the station hear each other: the nearer of the station's range and the courier's (an
     /// omniscient station hears the courier anywhere, PAPER K1).
     pub stations: Vec<([f64; 2], f64)>,
+    /// How the courier merges what it hears (PAPER M3's hop rule).
+    pub listen: super::Listen,
+    /// The battery and the part kept for the way to a charger (ticks; infinite: never
+    /// recharges), and the chargers (centre, radius).
+    pub battery_ticks: f64,
+    pub return_ticks: f64,
+    pub chargers: Vec<([f64; 2], f64)>,
 }
 
 impl CourierParams {
@@ -59,6 +68,10 @@ impl CourierParams {
                 .stations_for(method)
                 .map(|s| ([s.center.x, s.center.y], s.range_m.min(s.hears_from(sc.radio.courier_range_m))))
                 .collect(),
+            listen: super::Listen { hops: sc.method.merge_hops, differences: false },
+            battery_ticks: sc.couriers.battery_ticks,
+            return_ticks: sc.couriers.return_ticks,
+            chargers: sc.chargers.iter().map(|c| ([c.center.x, c.center.y], c.radius_m)).collect(),
         }
     }
 }
@@ -68,6 +81,9 @@ enum Mode {
     Roaming,
     ToStation { station: usize },
     AtStation { until: u64 },
+    /// To the charger nearest to where it set out from (its centre and radius).
+    Returning { charger: [f64; 2], radius: f64 },
+    Charging,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -97,12 +113,24 @@ impl Courier {
 
     pub fn step(&mut self, s: &Sensors, inbox: Inbox<'_>) -> Action {
         let mut action = Action { status: Status::Relaying, ..Action::default() };
-        let heard = super::merge_inbox(&mut self.table, inbox, &mut self.heard, &mut action.invalid_rx);
+        let heard =
+            super::merge_inbox_with(&mut self.table, inbox, &mut self.heard, &mut action.invalid_rx, self.p.listen);
         let (new_rows, heard_station) = (heard.added > 0, heard.from_station);
         // PAPER C2: every period (staggered by id, as floods are).
         let visit_due =
             self.p.periodic_visits && s.tick > 0 && s.tick % self.p.visit_period_ticks.max(1) == self.p.visit_phase;
         let mut flood = super::flood_due(s.tick, self.p.id, self.p.flood_period_ticks);
+        // Ours: only the way to a charger left: go and recharge, whatever it was doing.
+        if !matches!(self.mode, Mode::Returning { .. } | Mode::Charging) && s.energy_ticks <= self.p.return_ticks {
+            let (charger, radius) = self
+                .p
+                .chargers
+                .iter()
+                .copied()
+                .min_by(|a, b| distance(a.0, s.gps_m).total_cmp(&distance(b.0, s.gps_m)))
+                .unwrap_or((s.gps_m, 1.0));
+            self.mode = Mode::Returning { charger, radius };
+        }
         match self.mode {
             Mode::Roaming => {
                 // PAPER C2 / PAPER K2: a new row sends us to the nearest station; method 3 also goes
@@ -128,14 +156,34 @@ impl Courier {
                     self.mode = Mode::Roaming;
                 }
             }
+            Mode::Returning { charger, radius } => {
+                // Inside the charger's area, a centimetre from its edge (as a worker, PAPER W3).
+                if distance(s.gps_m, charger) <= (radius - 0.01).max(0.5 * radius) {
+                    self.mode = Mode::Charging;
+                }
+            }
+            Mode::Charging => {
+                if s.energy_ticks >= self.p.battery_ticks - 0.5 {
+                    self.mode = Mode::Roaming;
+                }
+            }
         }
         action.wheels_rad_s = match self.mode {
             Mode::Roaming => self.walk.step(s, &mut self.rng),
             Mode::ToStation { station } => self.nav.step(s, self.p.stations[station].0, &self.p.drive),
-            Mode::AtStation { .. } => [0.0; 2],
+            Mode::Returning { charger, .. } => self.nav.step(s, charger, &self.p.drive),
+            Mode::AtStation { .. } | Mode::Charging => [0.0; 2],
         };
-        if let Mode::ToStation { station } = self.mode {
-            action.trip = Some(Trip { kind: TripKind::Station, goal: self.p.stations[station].0 });
+        match self.mode {
+            Mode::ToStation { station } => {
+                action.trip = Some(Trip { kind: TripKind::Station, goal: self.p.stations[station].0 });
+            }
+            Mode::Returning { charger, .. } => {
+                action.status = Status::Returning;
+                action.trip = Some(Trip { kind: TripKind::Charger, goal: charger });
+            }
+            Mode::Charging => action.status = Status::Charging,
+            _ => {}
         }
         if flood && !self.table.is_empty() {
             action.message = Some(self.heard.encode(&self.table, None));

@@ -25,7 +25,7 @@ use crate::table::Table;
 use crate::world::{Action, Inbox, Sensors};
 
 pub use courier::{Courier, CourierParams};
-pub use station::Station;
+pub use station::{Station, StationParams};
 pub use walk::RandomWalk;
 pub use worker::{Worker, WorkerParams};
 
@@ -38,6 +38,19 @@ pub struct Heard {
     pub replaced: usize,
     /// Whether a station was among the senders.
     pub from_station: bool,
+    /// Whether some sender's table lacks a row of ours or holds an older one (worked out only
+    /// when [`Listen::differences`] asks for it).
+    pub stale: bool,
+}
+
+/// How an agent takes in what it hears.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Listen {
+    /// The hop count a replaced row gets (PAPER M3).
+    pub hops: crate::table::HopRule,
+    /// Work out whether a sender's table lacks something of ours ([`Heard::stale`]): a station
+    /// answers a message that is not similar to its table (PAPER K1).
+    pub differences: bool,
 }
 
 /// The last table each neighbour sent us, as a digest (its length and a 64-bit hash of its
@@ -69,6 +82,9 @@ pub struct LastHeard {
     claims: Vec<(AgentRef, Option<SpotClaim>)>,
     #[serde(skip)]
     rows: Vec<crate::table::Row>,
+    /// Scratch of [`Table::lacks`].
+    #[serde(skip)]
+    covered: Vec<bool>,
     #[serde(skip)]
     spare: Vec<u8>,
     /// What the message last sent holds (the table's edit count and the claim) and where it
@@ -100,6 +116,11 @@ struct LastTable {
     claim: Option<SpotClaim>,
     #[serde(skip)]
     merged: Option<Merged>,
+    /// Whether that table lacked something of ours ([`Heard::stale`]) when our table was at
+    /// this edit count: the same answer while neither changes. Not what was heard (a record
+    /// read back works it out again), so neither compared nor serialized.
+    #[serde(skip)]
+    lacked: Option<(u64, bool)>,
 }
 
 /// See [`LastTable`]: the sender's history ([`crate::table::History::id`]) and message number
@@ -176,6 +197,7 @@ impl LastHeard {
     /// 40 bytes on the wire).
     fn reserve_rows(&mut self, rows: usize) {
         self.rows.reserve(rows);
+        self.covered.reserve(rows);
         self.spare.reserve(16 + 40 * rows);
         if cfg!(debug_assertions) {
             self.check.reserve(16 + 40 * rows);
@@ -216,18 +238,36 @@ impl LastHeard {
     }
 }
 
-/// PAPER M3: merge every table in `inbox` into `table`, in sender order. Payloads that do not
-/// decode are counted in `invalid` and otherwise ignored.
+/// PAPER M3: merge every table in `inbox` into `table`, in sender order, by the paper's hop
+/// rule. Payloads that do not decode are counted in `invalid` and otherwise ignored.
 pub fn merge_inbox(table: &mut Table, inbox: Inbox<'_>, last: &mut LastHeard, invalid: &mut u16) -> Heard {
+    merge_inbox_with(table, inbox, last, invalid, Listen::default())
+}
+
+/// [`merge_inbox`] as `listen` says: with its hop rule, and telling whether a sender's table
+/// lacks something of ours.
+pub fn merge_inbox_with(
+    table: &mut Table,
+    inbox: Inbox<'_>,
+    last: &mut LastHeard,
+    invalid: &mut u16,
+    listen: Listen,
+) -> Heard {
     let mut heard = Heard::default();
     last.claims.clear();
     for m in inbox.iter() {
         let (len, digest) = (m.bytes.len(), m.digest);
         let before = last.last_of(m.from);
+        // A table heard before is passed over, unless we must tell whether it lacks something
+        // of ours and our table changed since we last knew.
         if let Some(t) = before.filter(|t| (t.len, t.digest) == (len, digest)) {
-            heard.from_station |= m.from.role == Role::Station;
-            last.claims.push((m.from, t.claim));
-            continue;
+            let lacked = t.lacked.filter(|&(edits, _)| edits == table.edits()).map(|(_, l)| l);
+            if !listen.differences || lacked.is_some() {
+                heard.from_station |= m.from.role == Role::Station;
+                heard.stale |= lacked.unwrap_or(false);
+                last.claims.push((m.from, t.claim));
+                continue;
+            }
         }
         // In process the receivers of a message share its decoding and its sender's history;
         // an agent process decodes into its own buffer and merges every row.
@@ -254,20 +294,24 @@ pub fn merge_inbox(table: &mut Table, inbox: Inbox<'_>, last: &mut LastHeard, in
                 .and_then(|c| rows.get(usize::from(c.row)).map(|r| (r, c.since)))
                 .map(|(r, since)| SpotClaim { color: r.color, center: r.center(), since });
             let outcome = match (received.since, after) {
-                (Some(since), Some(after)) => table.merge_changed(rows, since.rows, after),
-                _ => table.merge(rows),
+                (Some(since), Some(after)) => table.merge_changed(rows, since.rows, after, listen.hops),
+                _ => table.merge_by(rows, listen.hops),
             };
-            (outcome, spot)
+            // After the merge every row received is in our table as new as it: what the
+            // sender lacks is what it did not send.
+            let lacked = listen.differences.then(|| (table.edits(), table.lacks(rows, &mut last.covered)));
+            (outcome, spot, lacked)
         });
         own.clear();
         last.rows = own;
         match out {
-            Some((out, claim)) => {
-                last.remember(m.from, LastTable { len, digest, claim, merged });
+            Some((out, claim, lacked)) => {
+                last.remember(m.from, LastTable { len, digest, claim, merged, lacked });
                 last.claims.push((m.from, claim));
                 heard.added += out.added;
                 heard.replaced += out.replaced;
                 heard.from_station |= m.from.role == Role::Station;
+                heard.stale |= lacked.is_some_and(|(_, l)| l);
             }
             None => *invalid = invalid.saturating_add(1),
         }
@@ -304,7 +348,7 @@ impl Agent {
                 CourierParams::new(scenario, method, agent.id),
                 Rng::stream(seed, stream::COURIER, id),
             ))),
-            Role::Station => Agent::Station(Box::new(Station::new(agent.id, scenario.radio.flood_period_ticks))),
+            Role::Station => Agent::Station(Box::new(Station::new(StationParams::new(scenario, agent.id)))),
         };
         a.heard_mut().reserve_senders(&scenario.agent_list(method));
         // Every spot of the arena, and as many again for estimates a robot takes for others.

@@ -500,17 +500,86 @@ fn c1_chained_stations_replicate_a_row_end_to_end() {
     assert_eq!(sim.agents()[3].table().rows()[0].hops, 3);
 }
 
+/// A station that sends by `sends`, flooding every `period` ticks too (0: never).
+fn station(sends: crate::scenario::StationSends, period: u64) -> Station {
+    use crate::scenario::StationSends;
+    Station::new(StationParams {
+        id: 1,
+        sends,
+        flood_period_ticks: period,
+        listen: Listen { hops: crate::table::HopRule::Received, differences: sends == StationSends::OnDifference },
+    })
+}
+
 #[test]
 fn k1_station_sends_its_table_when_it_changes() {
-    let mut st = Station::new(1, 1000);
-    let quiet = st.step(&sensors(1, [1.5, 1.5]), Inbox::EMPTY);
-    assert!(quiet.message.is_none());
-    assert_eq!(quiet.status, Status::Relaying);
-    let d = delivery_of(&[(AgentRef { role: Role::Courier, id: 1 }, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
-    let sent = st.step(&sensors(2, [1.5, 1.5]), d.source(0).inbox()).message.expect("changed: broadcast");
-    assert_eq!(crate::table::decode(&sent).expect("decodes").len(), 1);
-    // The same table again changes nothing: no broadcast (the periodic one is far away).
-    assert!(st.step(&sensors(3, [1.5, 1.5]), d.source(0).inbox()).message.is_none());
+    use crate::scenario::StationSends;
+    for sends in [StationSends::OnDifference, StationSends::OnChange] {
+        let mut st = station(sends, 0);
+        let quiet = st.step(&sensors(1, [1.5, 1.5]), Inbox::EMPTY);
+        assert!(quiet.message.is_none());
+        assert_eq!(quiet.status, Status::Relaying);
+        let d = delivery_of(&[(AgentRef { role: Role::Courier, id: 1 }, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
+        let sent = st.step(&sensors(2, [1.5, 1.5]), d.source(0).inbox()).message.expect("changed: broadcast");
+        assert_eq!(crate::table::decode(&sent).expect("decodes").len(), 1);
+        // The same table again: similar to the station's, so no broadcast, and no flood.
+        for t in 3..40 {
+            assert!(st.step(&sensors(t, [1.5, 1.5]), d.source(0).inbox()).message.is_none(), "{sends:?} tick {t}");
+        }
+    }
+}
+
+#[test]
+fn k1_a_station_answers_a_message_that_lacks_what_it_knows_c2_so_a_visiting_courier_learns_it() {
+    use crate::scenario::StationSends;
+    let (courier, worker) = (AgentRef { role: Role::Courier, id: 1 }, AgentRef { role: Role::Worker, id: 2 });
+    let (a, b, c) = (green(1.5, 1.5, 0, 4), black(0.5, 0.5, 0, 5), green(2.5, 2.5, 0, 6));
+    for (sends, answers) in [(StationSends::OnDifference, true), (StationSends::OnChange, false)] {
+        let mut st = station(sends, 0);
+        let d = delivery_of(&[(worker, &table_of(&[a, b]))]);
+        assert!(st.step(&sensors(1, [1.5, 1.5]), d.source(0).inbox()).message.is_some(), "new rows");
+        // A courier that knows only one of the rows: nothing new for the station.
+        let short = delivery_of(&[(courier, &table_of(&[a]))]);
+        let reply = st.step(&sensors(2, [1.5, 1.5]), short.source(0).inbox()).message;
+        assert_eq!(reply.is_some(), answers, "{sends:?}: a table that lacks a row");
+        if let Some(bytes) = reply {
+            assert_eq!(crate::table::decode(&bytes).expect("decodes").len(), 2, "the whole table");
+        }
+        // The courier again with the same table (a repeat, passed over by the merge): the
+        // answer is the same.
+        assert_eq!(st.step(&sensors(3, [1.5, 1.5]), short.source(0).inbox()).message.is_some(), answers);
+        // A table with an older state of a row is not similar either.
+        let old = delivery_of(&[(courier, &table_of(&[Row { time: 1, ..a }, b]))]);
+        assert_eq!(st.step(&sensors(4, [1.5, 1.5]), old.source(0).inbox()).message.is_some(), answers, "older");
+        // The worker's table, complete: similar; silent. Then the station learns a third row
+        // from someone else, and the worker's same table, a repeat, now lacks it.
+        let full = delivery_of(&[(worker, &table_of(&[a, b]))]);
+        assert!(st.step(&sensors(5, [1.5, 1.5]), full.source(0).inbox()).message.is_none(), "{sends:?}: similar");
+        let news = delivery_of(&[(courier, &table_of(&[a, b, c]))]);
+        assert!(st.step(&sensors(6, [1.5, 1.5]), news.source(0).inbox()).message.is_some(), "a new row");
+        assert_eq!(
+            st.step(&sensors(7, [1.5, 1.5]), full.source(0).inbox()).message.is_some(),
+            answers,
+            "{sends:?}: the repeat lacks what the station learned since"
+        );
+    }
+}
+
+#[test]
+fn k1_a_station_floods_periodically_only_when_asked_ours() {
+    use crate::scenario::StationSends;
+    let courier = AgentRef { role: Role::Courier, id: 1 };
+    let d = delivery_of(&[(courier, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
+    for (period, floods) in [(0u64, 0usize), (4, 5)] {
+        let mut st = station(StationSends::OnChange, period);
+        st.step(&sensors(1, [1.5, 1.5]), d.source(0).inbox());
+        // Ticks 2..=21, nothing new heard: floods at the ticks where (tick + id) % 4 == 0.
+        let sent = (2..22).filter(|&t| st.step(&sensors(t, [1.5, 1.5]), Inbox::EMPTY).message.is_some()).count();
+        assert_eq!(sent, floods, "period {period}");
+    }
+    // An empty table is never flooded.
+    let mut empty = station(StationSends::OnChange, 1);
+    assert!((0..8).all(|t| empty.step(&sensors(t, [1.5, 1.5]), Inbox::EMPTY).message.is_none()));
 }
 
 #[test]
@@ -715,7 +784,7 @@ fn a_repeated_table_is_skipped_but_still_tells_who_sent_it_and_its_claim() {
 
 #[test]
 fn k1_a_station_sends_at_once_when_a_known_row_gets_newer() {
-    let mut st = Station::new(1, 1000);
+    let mut st = station(crate::scenario::StationSends::OnChange, 0);
     let courier = AgentRef { role: Role::Courier, id: 1 };
     let d = delivery_of(&[(courier, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
     assert!(st.step(&sensors(2, [1.5, 1.5]), d.source(0).inbox()).message.is_some());
@@ -947,10 +1016,20 @@ fn w7_mates_are_forgotten_when_they_leave_or_fall_silent() {
 }
 
 #[test]
-fn w7_a_join_race_in_the_world_leaves_the_spot_at_its_capacity() {
+fn w7_a_join_race_in_the_world_leaves_the_spot_at_its_capacity_with_claims_ours() {
     // Four green workers that know the spot (3 places) arrive from four sides at once: all
-    // four join; the last of them (by join tick, then id) hears the others and leaves.
-    let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 4\nforaging_threshold_ticks = 1"));
+    // four join; with claims (ours, `method.claims`), the last of them (by join tick, then id)
+    // hears the others and leaves; without them (the paper's ten fields) nobody can tell.
+    for claims in [true, false] {
+        join_race(claims);
+    }
+}
+
+fn join_race(claims: bool) {
+    let sc = scenario(&format!(
+        "{}\n[method]\nclaims = {claims}\n",
+        ONE_SPOT.replace("count = 1", "count = 4\nforaging_threshold_ticks = 1")
+    ));
     let mut sim = Simulation::new(sc, Method::STATIC);
     let starts = [
         ([1.5, 1.25], std::f64::consts::FRAC_PI_2),
@@ -978,6 +1057,10 @@ fn w7_a_join_race_in_the_world_leaves_the_spot_at_its_capacity() {
     assert_eq!(joined.len(), 4, "all four joined: {joined:?}");
     let r = sim.result();
     assert_eq!(r.coverage.saturation_events, 1, "the fourth start was into a full spot");
+    if !claims {
+        assert_eq!((r.coverage.displaced, r.spots[0].deployed_at_end, r.coverage.over_capacity_at_end), (0, 4, 1));
+        return;
+    }
     assert_eq!(r.coverage.displaced, 1, "and it was resolved");
     assert_eq!((r.spots[0].deployed_at_end, r.coverage.over_capacity_at_end), (3, 0));
     let last = *joined.iter().max().expect("joins");
@@ -1153,16 +1236,17 @@ fn c2_a_courier_hands_over_only_near_the_station_and_roams_on_once_it_heard_back
     let (mut c, d) = courier_by_a_station();
     c.step(&sensors(2, [2.0, 0.5]), d.source(0).inbox());
     assert!(c.heading_to_station(), "a new row: to the station");
-    // Both hear each other within 1 m (the station's range, and it hears as far as it sends):
-    // the courier hands over inside 0.8 m.
-    c.step(&sensors(3, [1.35, 0.5]), Inbox::EMPTY);
-    assert!(c.heading_to_station(), "0.85 m away: still on its way");
-    let a = c.step(&sensors(4, [1.25, 0.5]), Inbox::EMPTY);
-    assert!(!c.heading_to_station() && a.message.is_some(), "0.75 m: hands over its table");
+    // Both hear each other within 0.5 m, the courier's range (the station's is 1 m, but a
+    // station hears a sender only within the sender's range, PAPER X4): the courier hands over
+    // inside 0.8 x 0.5 m.
+    c.step(&sensors(3, [0.95, 0.5]), Inbox::EMPTY);
+    assert!(c.heading_to_station(), "0.45 m away: still on its way");
+    let a = c.step(&sensors(4, [0.85, 0.5]), Inbox::EMPTY);
+    assert!(!c.heading_to_station() && a.message.is_some(), "0.35 m: hands over its table");
     // The station answers: it roams again at once, not at the end of its wait.
     let back = delivery_of(&[(AgentRef { role: Role::Station, id: 1 }, &table_of(&[green(1.5, 1.5, 0, 0)]))]);
-    c.step(&sensors(5, [1.25, 0.5]), back.source(0).inbox());
-    let w = c.step(&sensors(6, [1.25, 0.5]), Inbox::EMPTY).wheels_rad_s;
+    c.step(&sensors(5, [0.85, 0.5]), back.source(0).inbox());
+    let w = c.step(&sensors(6, [0.85, 0.5]), Inbox::EMPTY).wheels_rad_s;
     assert_ne!(w, [0.0, 0.0], "moving again");
 }
 
@@ -1186,15 +1270,15 @@ fn m4_a_roaming_courier_floods_its_table_only_in_its_flood_ticks() {
 fn c2_a_courier_not_answered_waits_at_the_station_for_its_ticks_then_roams() {
     let (mut c, d) = courier_by_a_station();
     assert_eq!(c.step(&sensors(2, [2.0, 0.5]), d.source(0).inbox()).status, Status::Relaying);
-    let a = c.step(&sensors(4, [1.25, 0.5]), Inbox::EMPTY);
+    let a = c.step(&sensors(4, [0.85, 0.5]), Inbox::EMPTY);
     assert!(a.message.is_some(), "hands over at tick 4");
     // No answer: it stays (8 ticks), relaying, and roams on at tick 4 + 8.
     for t in 5..12 {
-        let a = c.step(&sensors(t, [1.25, 0.5]), Inbox::EMPTY);
+        let a = c.step(&sensors(t, [0.85, 0.5]), Inbox::EMPTY);
         assert_eq!((a.wheels_rad_s, a.status), ([0.0, 0.0], Status::Relaying), "tick {t}: waiting");
     }
-    c.step(&sensors(12, [1.25, 0.5]), Inbox::EMPTY);
-    let a = c.step(&sensors(13, [1.25, 0.5]), Inbox::EMPTY);
+    c.step(&sensors(12, [0.85, 0.5]), Inbox::EMPTY);
+    let a = c.step(&sensors(13, [0.85, 0.5]), Inbox::EMPTY);
     assert_ne!(a.wheels_rad_s, [0.0, 0.0], "roaming again after the wait");
 }
 

@@ -66,6 +66,10 @@ pub struct WorkerParams {
     pub trip_deadline: crate::scenario::TripDeadline,
     pub speed_mps: f64,
     pub chargers: Vec<([f64; 2], f64)>,
+    /// How the worker merges what it hears (PAPER M3's hop rule).
+    pub listen: super::Listen,
+    /// Ours: a deployed worker's flood says where it works (`method.claims`).
+    pub claims: bool,
 }
 
 impl WorkerParams {
@@ -95,6 +99,8 @@ impl WorkerParams {
             trip_deadline: sc.method.trip_deadline,
             speed_mps: w.speed_mps,
             chargers: sc.chargers.iter().map(|c| ([c.center.x, c.center.y], c.radius_m)).collect(),
+            listen: super::Listen { hops: sc.method.merge_hops, differences: false },
+            claims: sc.method.claims,
         }
     }
 }
@@ -254,7 +260,7 @@ impl Worker {
 
     pub fn step(&mut self, s: &Sensors, inbox: Inbox<'_>) -> Action {
         let mut action = Action::default();
-        super::merge_inbox(&mut self.table, inbox, &mut self.heard, &mut action.invalid_rx);
+        super::merge_inbox_with(&mut self.table, inbox, &mut self.heard, &mut action.invalid_rx, self.p.listen);
         self.hear_mates(s.tick);
         let entered = s.ground.filter(|&c| self.prev_ground != Some(c));
         self.prev_ground = s.ground;
@@ -265,8 +271,9 @@ impl Worker {
         action.abandon = self.abandon.take();
         // PAPER M4: flood the table periodically, staggered by id.
         if !self.table.is_empty() && super::flood_due(s.tick, self.p.id, self.p.flood_period_ticks) {
+            // Ours (`method.claims`): a deployed worker says where it works (PAPER W7, reading).
             let claim = match self.mode {
-                Mode::Working { row, since } => Some(Claim { row: row as u16, since }),
+                Mode::Working { row, since } if self.p.claims => Some(Claim { row: row as u16, since }),
                 _ => None,
             };
             action.message = Some(self.heard.encode(&self.table, claim));
