@@ -106,7 +106,8 @@ pub struct Measures {
     /// Mean tick at which the spots that were found were first found.
     pub found_tick: PerRun,
     /// Absorption among the unsuccessful workers that are still alive at the end: absorbed /
-    /// (absorbed + working after a return + unabsorbed), from `robots[].outcome`.
+    /// (absorbed + found between decisions + working after a return + unabsorbed), from
+    /// `robots[].outcome`.
     pub absorption_survivors: PerRun,
     /// Trips (all kinds) that reached their goal, percent of those judged.
     pub trips_reached: PerRun,
@@ -140,7 +141,9 @@ impl Measures {
             push(&mut m.all_found, Some(if c.all_spots_found_tick.is_some() { 1.0 } else { 0.0 }));
             let count = |o: Outcome| r.robots.iter().filter(|x| x.outcome == Some(o)).count();
             let absorbed = count(Outcome::Absorbed);
-            let unabsorbed = count(Outcome::Unabsorbed) + count(Outcome::WorkingAfterReturn);
+            let unabsorbed = count(Outcome::Unabsorbed)
+                + count(Outcome::WorkingAfterReturn)
+                + count(Outcome::FoundBetweenDecisions);
             if absorbed + unabsorbed > 0 {
                 push(&mut m.absorption_survivors, Some(100.0 * absorbed as f64 / (absorbed + unabsorbed) as f64));
             }

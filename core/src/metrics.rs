@@ -23,10 +23,18 @@
 //! - *unsuccessful*: workers alive at the threshold and not successful.
 //! - *absorbed* (Fig. 4 left, the paper's "successfulness of finding spots by robots after the
 //!   threshold by applying the decision making mechanism"): unsuccessful workers that announced
-//!   `Working` inside a spot at a tick ≥ T *before their first `Returning`* at or after T — a
-//!   placement made by the decision step (PAPER W5, the chosen spot; PAPER W6, one met on the way; PAPER W7, a
-//!   later decision after a failed one), not by a new search after the return to the nest of PAPER W7.
+//!   `Working` inside a spot with a free place at a tick ≥ T, *before their first `Returning`* at
+//!   or after T, *coming from a trip*: their last status before it other than `Surveying` was
+//!   `Travelling`. That is a placement made by the decision step: the spot chosen by PAPER W5 (or
+//!   by a later decision after a failed one, PAPER W7), or a spot of the worker's colour met
+//!   "while transferring to its appropriate spot" (PAPER W6, surveyed on the way or known).
 //!   *absorption %* = 100 x absorbed / unsuccessful (null when nobody was unsuccessful).
+//! - *found between decisions*: unsuccessful workers not absorbed that started work in a spot
+//!   with a free place before their first return after T, coming from the random walk between
+//!   two decisions that found nothing (PAPER W7's retries; status `Foraging`), not from a trip.
+//!   The walk is a search, not the decision step: it is counted apart, and the figures and
+//!   claims use *absorbed* alone (absorbed + found between decisions is what this project
+//!   called absorption before).
 //! - *eventually working*: unsuccessful workers that announced `Working` inside a spot at any
 //!   tick ≥ T, by any path (a return, a recharge and a new search included); this was the
 //!   project's absorption before the paper's definition was adopted, kept under its own name.
@@ -75,6 +83,9 @@ pub enum Outcome {
     FoundBeforeThreshold,
     /// Unsuccessful at the threshold, then placed by decision making (PAPER X2).
     Absorbed,
+    /// Unsuccessful, not placed by decision making, but working in a spot found by the random
+    /// walk between two decisions, before any return.
+    FoundBetweenDecisions,
     /// Unsuccessful, not placed by decision making, but working later after a return.
     WorkingAfterReturn,
     /// Unsuccessful and never working after the threshold.
@@ -101,6 +112,12 @@ pub struct AfterThreshold {
     /// Placed by decision making, before the first return (PAPER X2).
     pub absorbed: u32,
     pub absorption_pct: Option<f64>,
+    /// Not absorbed, but working in a spot found by the random walk between two decisions,
+    /// before the first return (not the paper's measure: see the definitions).
+    #[serde(default)]
+    pub found_between_decisions: u32,
+    #[serde(default)]
+    pub found_between_decisions_pct: Option<f64>,
     /// Working at any later tick, by any path.
     #[serde(default)]
     pub eventually_working: u32,
@@ -373,8 +390,12 @@ struct WorkerLog {
     green: bool,
     /// Announced `Returning` at a tick ≥ T.
     returned_after: bool,
-    /// Working at a tick ≥ T before the first return after T.
+    /// Working at a tick ≥ T before the first return after T, coming from a trip.
     absorbed: bool,
+    /// The same, coming from the random walk between decisions.
+    found_between: bool,
+    /// Its last status other than `Surveying` (and `Working`) was `Travelling`.
+    on_trip: bool,
     /// Working at a tick ≥ T.
     worked_after: bool,
     alive_at_threshold: bool,
@@ -495,6 +516,13 @@ impl Recorder {
                 if after && status == Status::Returning {
                     log.returned_after = true;
                 }
+                // Where a start of work comes from: a trip (the decision step), or not.
+                let from_trip = log.on_trip;
+                match status {
+                    Status::Travelling => log.on_trip = true,
+                    Status::Surveying => {}
+                    _ => log.on_trip = false,
+                }
                 if let Some(old) = left
                     && self.working_count[usize::from(old)] >= self.capacity[usize::from(old)]
                 {
@@ -521,7 +549,9 @@ impl Recorder {
                         // read: its outcome is its success.)
                         log.worked_after = true;
                         // A place in a spot that was already full is not one found.
-                        log.absorbed |= !log.returned_after && !saturating;
+                        let placed = !log.returned_after && !saturating;
+                        log.absorbed |= placed && from_trip;
+                        log.found_between |= placed && !from_trip;
                     }
                 }
             }
@@ -626,6 +656,8 @@ impl Recorder {
                         Outcome::FoundBeforeThreshold
                     } else if l.absorbed {
                         Outcome::Absorbed
+                    } else if l.found_between {
+                        Outcome::FoundBetweenDecisions
                     } else if l.worked_after {
                         Outcome::WorkingAfterReturn
                     } else {
@@ -642,6 +674,7 @@ impl Recorder {
         let count = |f: &dyn Fn(&WorkerLog) -> bool| workers().filter(|&a| f(&self.log[a])).count() as u32;
         let unsuccessful = count(&|l| l.alive_at_threshold && !l.successful);
         let absorbed = count(&|l| l.alive_at_threshold && !l.successful && l.absorbed);
+        let between = count(&|l| l.alive_at_threshold && !l.successful && !l.absorbed && l.found_between);
         let eventually = count(&|l| l.alive_at_threshold && !l.successful && l.worked_after);
         let pct = |k: u32| (unsuccessful > 0).then(|| 100.0 * f64::from(k) / f64::from(unsuccessful));
         let green_spots_found = (0..self.first_found.len())
@@ -658,6 +691,8 @@ impl Recorder {
                 unsuccessful,
                 absorbed,
                 absorption_pct: pct(absorbed),
+                found_between_decisions: between,
+                found_between_decisions_pct: pct(between),
                 eventually_working: eventually,
                 eventually_working_pct: pct(eventually),
             },

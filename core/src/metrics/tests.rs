@@ -406,11 +406,53 @@ fn x2_a_start_in_a_full_spot_is_not_absorbed() {
     r.observe_tick(&[work(T + 5, 3, 0)], T + 5);
     let (_, after) = r.threshold_counts();
     assert_eq!((after.unsuccessful, after.absorbed, after.eventually_working), (1, 0, 1));
-    // Displaced, it decides again and finds a free place elsewhere: absorbed then.
+    // Displaced, it walks between decisions and finds a place: found between decisions, not
+    // absorbed (not the decision step, PAPER W6)...
     r.observe_tick(&[status(T + 8, 3, Status::Foraging, None)], T + 8);
     r.observe_tick(&[status(T + 9, 0, Status::Returning, None)], T + 9);
+    let mut walked = r.clone();
+    walked.observe_tick(&[work(T + 20, 3, 0)], T + 20);
+    let after = walked.threshold_counts().1;
+    assert_eq!((after.absorbed, after.found_between_decisions), (0, 1));
+    assert_eq!(after.found_between_decisions_pct, Some(100.0));
+    assert_eq!(walked.outcomes()[3], Some(Outcome::FoundBetweenDecisions));
+    // ... and by a decision (a trip): absorbed then.
+    r.observe_tick(&[status(T + 12, 3, Status::Travelling, None)], T + 12);
     r.observe_tick(&[work(T + 20, 3, 0)], T + 20);
-    assert_eq!(r.threshold_counts().1.absorbed, 1);
+    let after = r.threshold_counts().1;
+    assert_eq!((after.absorbed, after.found_between_decisions), (1, 0));
+    assert_eq!(r.outcomes()[3], Some(Outcome::Absorbed));
+}
+
+#[test]
+fn x2_w6_only_a_start_from_a_trip_is_absorbed_a_survey_on_the_way_keeps_the_trip() {
+    let mut r = recorder();
+    feed(
+        &mut r,
+        &[
+            // Worker 1: decides, meets a new spot on the way, measures it, works (PAPER W6).
+            status(T, 0, Status::Travelling, None),
+            status(T + 3, 0, Status::Surveying, Some(1)),
+            work(T + 9, 0, 1),
+            // Worker 2: its decision found nothing; the walk between decisions meets a spot,
+            // which it measures and joins: a search, counted apart.
+            status(T, 1, Status::Foraging, None),
+            status(T + 4, 1, Status::Surveying, Some(0)),
+            work(T + 10, 1, 0),
+            // Worker 3: on a trip, gives it up (the walk again), then joins from the walk.
+            status(T, 2, Status::Travelling, None),
+            status(T + 2, 2, Status::Foraging, None),
+            work(T + 6, 2, 0),
+        ],
+    );
+    let after = r.threshold_counts().1;
+    assert_eq!((after.unsuccessful, after.absorbed, after.found_between_decisions), (3, 1, 2));
+    assert_eq!(after.absorption_pct, Some(100.0 / 3.0));
+    assert_eq!(after.eventually_working, 3, "every start counts there, whatever its path");
+    assert_eq!(
+        r.outcomes()[..3],
+        [Some(Outcome::Absorbed), Some(Outcome::FoundBetweenDecisions), Some(Outcome::FoundBetweenDecisions)]
+    );
 }
 
 #[test]
@@ -419,6 +461,7 @@ fn within_a_tick_leaving_counts_before_joining() {
     // four, whatever the order of the world's events.
     let mut r = crowded();
     r.observe_tick(&[work(1, 1, 0), work(1, 2, 0), work(1, 3, 0)], 1);
+    r.observe_tick(&[status(T, 0, Status::Travelling, None)], T);
     r.observe_tick(&[work(T + 1, 0, 0), status(T + 1, 3, Status::Returning, None)], T + 1);
     let c = r.coverage(&r.spot_results());
     assert_eq!((c.saturation_events, c.over_capacity_spot_ticks), (0, 0));
