@@ -1637,3 +1637,35 @@ fn m3_a_record_of_one_history_is_never_read_against_another() {
     assert_eq!(twins.shared.0.rows()[2].time, 9, "the newer row was merged");
     assert_eq!(twins.shared.0.passed_over, 0);
 }
+
+
+#[test]
+fn e6_a_tick_spends_one_tick_of_foraging_energy_when_a_survey_starts_in_it_too() {
+    // A black worker starts in the green spot (of the other colour): a survey starts in its
+    // first tick (and gives up at once), and again whenever its walk brings it back. Its
+    // foraging energy, 30 ticks, runs out at the end of tick 29 all the same: it decides then,
+    // for the row it was given, and not before.
+    let sc = scenario(&ONE_SPOT.replace("count = 1", "count = 1\nforaging_threshold_ticks = 30\nsurvey_max_ticks = 1"));
+    let mut sim = Simulation::new(sc, Method::STATIC);
+    place(&mut sim, 0, [1.5, 1.5], 0.0);
+    if let Agent::Worker(w) = &mut sim.agents_mut()[0] {
+        w.color = Color::Black;
+        w.table = table_of(&[black(0.5, 0.5, 0, 0)]);
+    }
+    let (mut surveys, mut decided) = (0, None);
+    for _ in 0..40 {
+        sim.step_with(|w, _| {
+            for e in w.pending_events() {
+                match *e {
+                    crate::world::Event::Status { status: Status::Surveying, .. } => surveys += 1,
+                    crate::world::Event::Status { tick, status: Status::Travelling, .. } => {
+                        decided.get_or_insert(tick);
+                    }
+                    _ => {}
+                }
+            }
+        });
+    }
+    assert!(surveys >= 1, "the walk entered the spot");
+    assert_eq!(decided, Some(29), "{surveys} surveys started");
+}

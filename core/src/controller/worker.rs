@@ -145,6 +145,9 @@ pub struct Worker {
     nav: Navigator,
     /// Foraging ticks spent since the last recharge (PAPER E6).
     foraging_ticks: u64,
+    /// The last tick that spent one: a tick spends one at most (the tick a survey starts in
+    /// comes through both the foraging and the surveying state).
+    foraged_at: Option<u64>,
     /// Failed decisions since the last recharge (PAPER W7).
     attempts: u32,
     /// Rows given up on since the last recharge (PAPER W7).
@@ -211,6 +214,7 @@ impl Worker {
             walk,
             nav: Navigator::default(),
             foraging_ticks: 0,
+            foraged_at: None,
             attempts: 0,
             // One row per failed attempt at most, and the table's rows once ranked: room made
             // now, so that deciding allocates nothing.
@@ -297,7 +301,7 @@ impl Worker {
         }
         match self.mode.clone() {
             Mode::Foraging => {
-                self.forage_tick();
+                self.forage_tick(s.tick);
                 if let Some(c) = entered
                     && let Some(w) = self.on_spot(s, c, None)
                 {
@@ -310,7 +314,7 @@ impl Worker {
             }
             Mode::Surveying { mut survey, travelling_to } => {
                 if travelling_to.is_none() {
-                    self.forage_tick();
+                    self.forage_tick(s.tick);
                 }
                 match survey.step(s, &self.p.drive) {
                     SurveyStep::Drive(w) => {
@@ -418,10 +422,15 @@ impl Worker {
         }
     }
 
-    /// One tick of foraging energy spent (PAPER E6), surveying a found spot included; then the
-    /// method's foraging rule (dynamic workers re-draw their color from the table's ratios
-    /// every period, PAPER D1, whatever they are doing when the mark falls).
-    fn forage_tick(&mut self) {
+    /// One tick of foraging energy spent at tick `now` (PAPER E6), surveying a found spot
+    /// included, once however many states the tick went through; then the method's foraging
+    /// rule (dynamic workers re-draw their color from the table's ratios every period,
+    /// PAPER D1, whatever they are doing when the mark falls).
+    fn forage_tick(&mut self, now: u64) {
+        if self.foraged_at == Some(now) {
+            return;
+        }
+        self.foraged_at = Some(now);
         self.foraging_ticks += 1;
         let mut f = Forage {
             foraging_ticks: self.foraging_ticks,
