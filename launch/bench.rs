@@ -387,7 +387,7 @@ fn figure(stem: &std::path::Path, rows: &[Row], modes: &[String]) -> anyhow::Res
                         .filter(|r| r.agents == a && &r.mode == mode)
                         .map(|r| r.tick_p50_us / a.max(1) as f64)
                         .collect();
-                    crate::stats::Estimate::of(&per_agent)
+                    crate::stats::Estimate::of(&per_agent).into()
                 })
                 .collect(),
         })

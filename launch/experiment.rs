@@ -35,7 +35,8 @@ pub struct ExperimentArgs {
     /// (swarm size, PAPER F4), `ablation` (every registered method on experiment 2's scenario,
     /// ours beside the paper's), or a sweep file (SWEEP.toml).
     pub what: String,
-    /// Runs per configuration (paper: 10).
+    /// Runs per configuration (default 100, scale 5). The paper ran 10 (PAPER E7): the
+    /// paper's summary judges its claims on the first 10 runs and on all of them (PAPER X5).
     #[arg(long, value_parser = crate::args::runs, allow_negative_numbers = true)]
     pub runs: Option<u32>,
     /// Runs at the same time (default: the number of cores).
@@ -63,6 +64,10 @@ pub struct ExperimentArgs {
     #[arg(long, value_name = "HOSTS.toml")]
     pub hosts: Option<PathBuf>,
 }
+
+/// Runs per configuration unless `--runs` says otherwise: enough to decide what ten cannot
+/// (PAPER X5); runs are cheap.
+pub const DEFAULT_RUNS: u32 = 100;
 
 /// One run to do.
 #[derive(Debug, Clone)]
@@ -146,13 +151,13 @@ pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
     });
     std::fs::create_dir_all(&out).with_context(|| format!("create {}", out.display())).map_err(Failure::Runtime)?;
     let sweep = if kind == crate::report::Kind::Paper {
-        sweep::paper(&out, args.runs.unwrap_or(10).max(1), args.seed.unwrap_or(1), args.ticks)?
+        sweep::paper(&out, args.runs.unwrap_or(DEFAULT_RUNS).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Robustness {
-        sweep::robustness(&out, args.runs.unwrap_or(10).max(1), args.seed.unwrap_or(1), args.ticks)?
+        sweep::robustness(&out, args.runs.unwrap_or(DEFAULT_RUNS).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Ablation {
-        sweep::ablation(&out, args.runs.unwrap_or(10).max(1), args.seed.unwrap_or(1), args.ticks)?
+        sweep::ablation(&out, args.runs.unwrap_or(DEFAULT_RUNS).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Sensitivity {
-        sweep::sensitivity(&out, args.runs.unwrap_or(10).max(1), args.seed.unwrap_or(1), args.ticks)?
+        sweep::sensitivity(&out, args.runs.unwrap_or(DEFAULT_RUNS).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Scale {
         let sizes = args.sizes.clone().unwrap_or_else(|| sweep::SCALE_SIZES.to_vec());
         sweep::scale(&out, &sizes, args.runs.unwrap_or(5).max(1), args.seed.unwrap_or(1), args.ticks)?

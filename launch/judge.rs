@@ -9,11 +9,16 @@
 //! hold when it lies wholly outside, and are not shown otherwise. A claim that cannot fail
 //! with our set-up (method 1 has only five green foragers) is said to hold *by construction*.
 //!
-//! Differences are paired by run where both sides ran on the same seeds (run k of every
-//! configuration uses seed + k, so the robots start in the same places), and unpaired
-//! (Welch) otherwise.
+//! Which interval: for a count or a slope per run, Student's t on the per-run values, paired by
+//! run where both sides ran on the same seeds (run k of every configuration uses seed + k, so
+//! the robots start in the same places), and Welch's with the Welch–Satterthwaite degrees of
+//! freedom otherwise. For a share pooled over runs (absorption), the interval for proportions
+//! of [`crate::stats`] (Wilson's over the effective number of workers, Newcombe's for a
+//! difference, paired by seed): it keeps a width when every run sits at 0 % or 100 %, where the
+//! per-run t interval collapses to a point, so that no claim is decided by a degenerate
+//! interval.
 
-use crate::stats::{Estimate, PerRun, t95};
+use crate::stats::{Counts, Estimate, PerRun, Share, share_diff, t95};
 
 /// Tolerance for "about the same number of robots" (robots).
 pub const ROBOTS_TOL: f64 = 0.5;
@@ -55,29 +60,37 @@ impl Verdict {
     }
 }
 
-/// An estimated difference (or any estimated quantity): its mean and the half-width of its
-/// 95 % interval (NaN when there are too few runs), over `n` runs or pairs.
+/// An estimated difference (or any estimated quantity): its estimate and the ends of its 95 %
+/// interval (NaN when there are too few runs), over `n` runs or pairs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Diff {
     pub mean: f64,
-    pub ci: f64,
+    pub lo: f64,
+    pub hi: f64,
     pub n: usize,
 }
 
 impl Diff {
+    /// Nothing measured.
+    pub const NONE: Diff = Diff { mean: f64::NAN, lo: f64::NAN, hi: f64::NAN, n: 0 };
+
+    /// An estimate with a symmetric interval of half-width `ci`.
+    pub fn sym(mean: f64, ci: f64, n: usize) -> Self {
+        Diff { mean, lo: mean - ci, hi: mean + ci, n }
+    }
     pub fn lo(&self) -> f64 {
-        self.mean - self.ci
+        self.lo
     }
     pub fn hi(&self) -> f64 {
-        self.mean + self.ci
+        self.hi
     }
     fn known(&self) -> bool {
-        self.n >= 2 && self.ci.is_finite() && self.mean.is_finite()
+        self.n >= 2 && self.lo.is_finite() && self.hi.is_finite() && self.mean.is_finite()
     }
     /// "+1.20 (95 % CI +0.40 to +2.00, n = 10)".
     pub fn show(&self) -> String {
         if self.known() {
-            format!("{:+.2} (95 % CI {:+.2} to {:+.2}, n = {})", self.mean, self.lo(), self.hi(), self.n)
+            format!("{:+.2} (95 % CI {:+.2} to {:+.2}, n = {})", self.mean, self.lo, self.hi, self.n)
         } else {
             format!("{:+.2} (n = {}, no interval)", self.mean, self.n)
         }
@@ -85,21 +98,44 @@ impl Diff {
     /// "84.13 (95 % CI 64.44 to 103.82, n = 10)": a level, not a difference.
     pub fn show_level(&self) -> String {
         if self.known() {
-            format!("{:.2} (95 % CI {:.2} to {:.2}, n = {})", self.mean, self.lo(), self.hi(), self.n)
+            format!("{:.2} (95 % CI {:.2} to {:.2}, n = {})", self.mean, self.lo, self.hi, self.n)
         } else {
             format!("{:.2} (n = {}, no interval)", self.mean, self.n)
         }
     }
 
-    /// `self - other` of two independent estimates (the intervals combined in quadrature).
+    /// `self - other` of two independent estimates: each end from the two intervals' distances
+    /// to their estimates, combined in quadrature (the rule of Newcombe's interval, which is
+    /// the half-widths in quadrature for symmetric ones).
     pub fn minus(&self, other: &Diff) -> Diff {
-        Diff { mean: self.mean - other.mean, ci: self.ci.hypot(other.ci), n: self.n.min(other.n) }
+        let mean = self.mean - other.mean;
+        let lo = mean - (self.mean - self.lo).hypot(other.hi - other.mean);
+        let hi = mean + (self.hi - self.mean).hypot(other.mean - other.lo);
+        Diff { mean, lo, hi, n: self.n.min(other.n) }
+    }
+
+    /// The same quantity with its estimate and interval shifted by `x` (a level against a
+    /// value).
+    fn shifted(&self, x: f64) -> Diff {
+        Diff { mean: self.mean - x, lo: self.lo - x, hi: self.hi - x, n: self.n }
+    }
+
+    /// The opposite quantity.
+    fn negated(&self) -> Diff {
+        Diff { mean: -self.mean, lo: -self.hi, hi: -self.lo, n: self.n }
     }
 }
 
 impl From<Estimate> for Diff {
     fn from(e: Estimate) -> Self {
-        Diff { mean: e.mean, ci: e.ci95, n: e.n }
+        Diff::sym(e.mean, e.ci95, e.n)
+    }
+}
+
+/// A pooled share (or a difference of two) in percentage points.
+impl From<Share> for Diff {
+    fn from(s: Share) -> Self {
+        Diff { mean: 100.0 * s.p, lo: 100.0 * s.lo, hi: 100.0 * s.hi, n: s.runs }
     }
 }
 
@@ -112,16 +148,27 @@ pub fn diff(a: &PerRun, b: &PerRun) -> Diff {
     welch(&a.values(), &b.values())
 }
 
-/// `a - b` of two independent samples (Welch, conservative df = min(n) - 1).
+/// `a - b` of two pooled shares, in percentage points, paired by run where they can be.
+pub fn share_diff_points(a: &Counts, b: &Counts) -> Diff {
+    share_diff(a, b).into()
+}
+
+/// `a - b` of two independent samples: Welch's interval, with the Welch–Satterthwaite degrees
+/// of freedom.
 pub fn welch(a: &[f64], b: &[f64]) -> Diff {
     let (ea, eb) = (Estimate::of(a), Estimate::of(b));
     let mean = ea.mean - eb.mean;
     if ea.n < 2 || eb.n < 2 {
-        return Diff { mean, ci: f64::NAN, n: ea.n.min(eb.n) };
+        return Diff { mean, lo: f64::NAN, hi: f64::NAN, n: ea.n.min(eb.n) };
     }
     let var = |v: &[f64], m: f64| v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
-    let se = (var(a, ea.mean) / ea.n as f64 + var(b, eb.mean) / eb.n as f64).sqrt();
-    Diff { mean, ci: t95(ea.n.min(eb.n) - 1) * se, n: ea.n.min(eb.n) }
+    let (qa, qb) = (var(a, ea.mean) / ea.n as f64, var(b, eb.mean) / eb.n as f64);
+    let se = (qa + qb).sqrt();
+    let df = (qa + qb).powi(2) / (qa * qa / (ea.n - 1) as f64 + qb * qb / (eb.n - 1) as f64);
+    // Two samples without spread: nothing to estimate the variance from, no interval wider
+    // than none (df is 0 / 0).
+    let ci = if se == 0.0 { 0.0 } else { t95(df) * se };
+    Diff::sym(mean, ci, ea.n.min(eb.n))
 }
 
 /// "`d` > 0".
@@ -139,7 +186,7 @@ pub fn more(d: Diff) -> Verdict {
 
 /// "`d` < 0".
 pub fn less(d: Diff) -> Verdict {
-    more(Diff { mean: -d.mean, ..d })
+    more(d.negated())
 }
 
 /// "`d` is about 0": within ±`tol`.
@@ -157,7 +204,7 @@ pub fn same(d: Diff, tol: f64) -> Verdict {
 
 /// "`e` is about `x`": within ±`tol` of it.
 pub fn about(e: Diff, x: f64, tol: f64) -> Verdict {
-    same(Diff { mean: e.mean - x, ..e }, tol)
+    same(e.shifted(x), tol)
 }
 
 #[cfg(test)]
@@ -165,7 +212,7 @@ mod tests {
     use super::*;
 
     fn d(mean: f64, ci: f64) -> Diff {
-        Diff { mean, ci, n: 10 }
+        Diff::sym(mean, ci, 10)
     }
 
     #[test]
@@ -175,7 +222,11 @@ mod tests {
         assert_eq!(more(d(0.3, 0.9)), Verdict::NotShown, "+0.30 with a CI of ±0.9 shows nothing");
         assert_eq!(more(d(0.0, 0.0)), Verdict::DoesNotHold, "exactly equal is not more");
         assert_eq!(more(d(1.0, f64::NAN)), Verdict::NotShown, "no interval, no verdict");
-        assert_eq!(more(Diff { mean: 1.0, ci: 0.1, n: 1 }), Verdict::NotShown);
+        assert_eq!(more(Diff::sym(1.0, 0.1, 1)), Verdict::NotShown);
+        // An interval need not be symmetric: what counts is where its ends lie.
+        assert_eq!(more(Diff { mean: 0.5, lo: 0.1, hi: 0.6, n: 10 }), Verdict::Holds);
+        assert_eq!(less(Diff { mean: 0.5, lo: 0.1, hi: 0.6, n: 10 }), Verdict::DoesNotHold);
+        assert_eq!(less(Diff { mean: -0.5, lo: -0.9, hi: 0.1, n: 10 }), Verdict::NotShown);
         assert_eq!(less(d(-1.0, 0.5)), Verdict::Holds);
         assert_eq!(less(d(1.0, 0.5)), Verdict::DoesNotHold);
         assert_eq!(less(d(-0.2, 0.5)), Verdict::NotShown);
@@ -204,28 +255,76 @@ mod tests {
             .map(Verdict::text)
             .into();
         assert_eq!(words, ["holds", "does not hold", "not shown", "holds by construction"]);
-        let x = Diff { mean: 84.13, ci: 19.69, n: 10 };
+        let x = Diff::sym(84.13, 19.69, 10);
         assert_eq!(x.show_level(), "84.13 (95 % CI 64.44 to 103.82, n = 10)");
-        assert_eq!(Diff { mean: 1.2, ci: 0.8, n: 10 }.show(), "+1.20 (95 % CI +0.40 to +2.00, n = 10)");
+        assert_eq!(Diff::sym(1.2, 0.8, 10).show(), "+1.20 (95 % CI +0.40 to +2.00, n = 10)");
         assert_eq!(Diff { n: 1, ..x }.show_level(), "84.13 (n = 1, no interval)");
         assert_eq!(Diff { n: 1, ..x }.show(), "+84.13 (n = 1, no interval)");
     }
 
     #[test]
     fn welch_by_hand() {
-        // 1, 3 against 2, 6: means 2 and 4, variances 2 and 8, se = sqrt(2/2 + 8/2) = sqrt 5,
-        // df = 1 (the smaller sample less one).
+        // 1, 3 against 2, 6: means 2 and 4, variances 2 and 8, se^2 = 2/2 + 8/2 = 5; df by
+        // Welch–Satterthwaite: 25 / (1/1 + 16/1) = 25/17.
         let w = welch(&[1.0, 3.0], &[2.0, 6.0]);
         assert_eq!((w.mean, w.n), (-2.0, 2));
-        assert!((w.ci - 12.706 * 5f64.sqrt()).abs() < 1e-12, "{w:?}");
-        // 1, 2, 3 against 2, 4, 6, 8: variances 1 and 20/3, se = sqrt(1/3 + 5/3) = sqrt 2, df 2.
+        let ci = t95(25.0 / 17.0) * 5f64.sqrt();
+        assert!((w.hi - w.mean - ci).abs() < 1e-12 && (w.mean - w.lo - ci).abs() < 1e-12, "{w:?}");
+        // 1, 2, 3 against 2, 4, 6, 8: variances 1 and 20/3, se^2 = 1/3 + 5/3 = 2; df = 4 /
+        // ((1/9)/2 + (25/9)/3) = 4 / (1/18 + 25/27) = 216/53.
         let w = welch(&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0, 8.0]);
         assert_eq!((w.mean, w.n), (-3.0, 3));
-        assert!((w.ci - 4.303 * 2f64.sqrt()).abs() < 1e-12, "{w:?}");
+        let ci = t95(216.0 / 53.0) * 2f64.sqrt();
+        assert!((w.hi - w.mean - ci).abs() < 1e-12, "{w:?}");
+        // Not min(n) - 1 = 2 degrees of freedom, as the table of old had it.
+        assert!((w.hi - w.mean - t95(2.0) * 2f64.sqrt()).abs() > 0.5);
         // One side of one run: a mean, no interval.
         let w = welch(&[1.0], &[2.0, 6.0]);
         assert_eq!((w.mean, w.n), (-3.0, 1));
-        assert!(w.ci.is_nan());
+        assert!(w.lo.is_nan() && w.hi.is_nan());
+        // No spread on either side: an interval of no width, not NaN.
+        let w = welch(&[1.0, 1.0], &[2.0, 2.0]);
+        assert_eq!((w.mean, w.lo, w.hi), (-1.0, -1.0, -1.0));
+    }
+
+    #[test]
+    fn a_claim_on_shares_at_the_ceiling_is_not_decided_by_a_collapsed_interval() {
+        // Methods "3" and "4" both place every unsuccessful worker in every one of ten runs.
+        let full: Vec<(u64, f64, f64)> = (0..10).map(|r| (r, 6.0 + (r % 2) as f64, 6.0 + (r % 2) as f64)).collect();
+        let (a, b) = (Counts::from_runs(&full), Counts::from_runs(&full));
+        let per_run = |c: &Counts| PerRun(c.0.iter().map(|(&r, &(k, n))| (r, 100.0 * k / n)).collect());
+        // Per run: +0.00 (95 % CI +0.00 to +0.00): "4 > 3" would be refuted by a point.
+        let t = diff(&per_run(&a), &per_run(&b));
+        assert_eq!((t.lo, t.hi), (0.0, 0.0));
+        assert_eq!(more(t), Verdict::DoesNotHold);
+        // Pooled: an interval of some width around 0: not shown, either way; and not "the
+        // same" within ±5 points either, with ten runs of six or seven workers.
+        let p = share_diff_points(&a, &b);
+        assert_eq!(p.mean, 0.0);
+        assert!(p.lo < -5.0 && p.hi > 5.0, "{p:?}");
+        assert_eq!((more(p), less(p), same(p, POINTS_TOL)), (Verdict::NotShown, Verdict::NotShown, Verdict::NotShown));
+        // "About 100 %" is not shown by ten such runs: the level's interval reaches below 95.
+        let level = Diff::from(a.share());
+        assert_eq!(level.hi, 100.0);
+        assert!(level.lo < 95.0, "{level:?}");
+        assert_eq!(about(level, 100.0, POINTS_TOL), Verdict::NotShown);
+        // A hundred such runs do show it.
+        let many: Vec<(u64, f64, f64)> = (0..100).map(|r| (r, 6.0, 6.0)).collect();
+        let level = Diff::from(Counts::from_runs(&many).share());
+        assert_eq!(about(level, 100.0, POINTS_TOL), Verdict::Holds, "{level:?}");
+    }
+
+    #[test]
+    fn differences_of_independent_estimates_combine_their_ends() {
+        let x = d(2.0, 3.0).minus(&d(1.0, 4.0));
+        assert_eq!((x.mean, x.lo, x.hi), (1.0, -4.0, 6.0));
+        // Asymmetric: 80 (70 to 85) minus 50 (45 to 60): 30, from 30 - hypot(10, 10) to
+        // 30 + hypot(5, 5).
+        let a = Diff { mean: 80.0, lo: 70.0, hi: 85.0, n: 10 };
+        let b = Diff { mean: 50.0, lo: 45.0, hi: 60.0, n: 12 };
+        let x = a.minus(&b);
+        assert_eq!((x.mean, x.n), (30.0, 10));
+        assert!((x.lo - (30.0 - 200f64.sqrt())).abs() < 1e-12 && (x.hi - (30.0 + 50f64.sqrt())).abs() < 1e-12);
     }
 
     #[test]
@@ -243,13 +342,11 @@ mod tests {
         let b = PerRun::from_pairs(&[(0, 9.0), (1, 19.0), (2, 29.0), (7, 100.0)]);
         // Paired: every difference is 1, so the interval is 0 wide; unpaired it would be huge.
         let p = diff(&a, &b);
-        assert_eq!((p.mean, p.ci, p.n), (1.0, 0.0, 3));
+        assert_eq!((p.mean, p.lo, p.hi, p.n), (1.0, 1.0, 1.0, 3));
         let u = welch(&a.values(), &b.values());
-        assert!(u.ci > 10.0 && u.mean < 0.0, "{u:?}");
+        assert!(u.hi - u.lo > 20.0 && u.mean < 0.0, "{u:?}");
         // Too few common runs: unpaired.
         let c = PerRun::from_pairs(&[(5, 1.0), (6, 3.0)]);
         assert_eq!(diff(&a, &c), welch(&a.values(), &c.values()));
-        let x = d(2.0, 3.0).minus(&d(1.0, 4.0));
-        assert_eq!((x.mean, x.ci), (1.0, 5.0));
     }
 }

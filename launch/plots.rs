@@ -6,7 +6,7 @@ use anyhow::anyhow;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::stats::Estimate;
+use crate::judge::Diff;
 
 const SIZE: (u32, u32) = (800, 560);
 
@@ -20,7 +20,7 @@ fn font() -> anyhow::Result<()> {
 pub struct Series {
     pub name: String,
     pub color: RGBColor,
-    pub points: Vec<Estimate>,
+    pub points: Vec<Diff>,
 }
 
 pub const BLUE_: RGBColor = RGBColor(31, 119, 180);
@@ -69,14 +69,14 @@ impl YAxis {
 }
 
 /// Says what the error bars are: "error bars: mean ± 95 % CI over n = 10 runs".
-fn bars_note<'a>(estimates: impl Iterator<Item = &'a Estimate>) -> String {
+fn bars_note<'a>(estimates: impl Iterator<Item = &'a Diff>) -> String {
     let ns: Vec<usize> = estimates.map(|e| e.n).filter(|&n| n > 0).collect();
     let (lo, hi) = (ns.iter().min().copied().unwrap_or(0), ns.iter().max().copied().unwrap_or(0));
     if hi <= 1 {
         return "one measurement a point, no error bars".into();
     }
     let n = if lo == hi { format!("{hi}") } else { format!("{lo}-{hi}") };
-    format!("error bars: mean ± 95 % CI over n = {n} runs")
+    format!("error bars: 95 % CI over n = {n} runs")
 }
 
 type Chart<'a, DB> =
@@ -187,9 +187,18 @@ where
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3)));
         chart.draw_series(pts.iter().map(|&p| Circle::new(p, 5, color.filled()))).map_err(|e| anyhow!("{e:?}"))?;
         chart
-            .draw_series(s.points.iter().enumerate().filter(|(_, p)| p.ci95.is_finite()).map(|(i, p)| {
-                ErrorBar::new_vertical(i as f64 + dx, y.clip(p.lo()), p.mean, y.clip(p.hi()), color.stroke_width(2), 10)
-            }))
+            .draw_series(s.points.iter().enumerate().filter(|(_, p)| p.lo.is_finite() && p.hi.is_finite()).map(
+                |(i, p)| {
+                    ErrorBar::new_vertical(
+                        i as f64 + dx,
+                        y.clip(p.lo()),
+                        p.mean,
+                        y.clip(p.hi()),
+                        color.stroke_width(2),
+                        10,
+                    )
+                },
+            ))
             .map_err(|e| anyhow!("{e:?}"))?;
     }
     legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
@@ -249,7 +258,7 @@ pub fn lines(stem: &Path, title: &str, y_label: &str, x: &[String], series: &[Se
 #[derive(Debug, Clone)]
 pub struct Bar {
     pub label: String,
-    pub value: Estimate,
+    pub value: Diff,
     pub reference: Option<f64>,
 }
 
@@ -279,7 +288,7 @@ where
                 )))
                 .map_err(|e| anyhow!("{e:?}"))?;
         }
-        if b.value.ci95.is_finite() {
+        if b.value.lo.is_finite() && b.value.hi.is_finite() {
             // Whiskers only: the bar itself shows the mean.
             let (lo, hi) = (y.clip(b.value.lo()), y.clip(b.value.hi()));
             let whisker =

@@ -1,19 +1,40 @@
-//! Means and 95 % confidence intervals (Student's t), for the experiment summaries.
+//! Means and 95 % confidence intervals for the experiment summaries: Student's t for means
+//! (exact quantiles, from `statrs`), and for shares pooled over runs (absorption) an interval
+//! for proportions that never collapses at a 0 % or 100 % ceiling.
+//!
+//! # Pooled shares
+//! A share such as absorption is `k_j` of `n_j` workers in run `j`; pooled, it is
+//! `p = Σk / Σn` (the paper's 87.09 % is 27 of 31). Workers of one run are not independent
+//! draws (they share an arena and tables), so the interval is Wilson's score interval with the
+//! number of workers replaced by an *effective* number, `N / deff`: the design effect `deff` is
+//! the variance of `p` between runs (the ratio estimator's, runs as clusters) over the binomial
+//! variance `p(1 - p)/N`, never taken below 1 (Korn & Graubard 1998, "Confidence intervals for
+//! proportions with small expected number of positive counts estimated from survey data"); at
+//! `p` = 0 or 1, where the variance between runs is 0, `deff` is 1 and the interval is
+//! Wilson's, which still has a width (31 of 31 workers over 10 runs: 85.8 % to 100 %). The
+//! quantile is Student's t with (runs - 1) degrees of freedom instead of the normal's, for the
+//! few runs. A difference of two pooled shares takes the two intervals and combines them as
+//! Newcombe's hybrid score interval does (Newcombe 1998, "Interval estimation for the difference
+//! between independent proportions: comparison of eleven methods", method 10; for runs paired
+//! by seed with the correlation of the two estimates between runs, as in his method for paired
+//! data): it lies within [-1, 1] and has a width whenever either interval has.
 
-/// Two-sided 95 % critical values of Student's t for 1..=30 degrees of freedom.
-const T95: [f64; 30] = [
-    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120,
-    2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
-];
+use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
-pub fn t95(df: usize) -> f64 {
-    match df {
-        0 => f64::NAN,
-        1..=30 => T95[df - 1],
-        31..=60 => 2.000,
-        61..=120 => 1.980,
-        _ => 1.960,
+/// The two-sided 95 % critical value of Student's t with `df` degrees of freedom (any real
+/// df > 0, as Welch's are; NaN otherwise).
+pub fn t95(df: f64) -> f64 {
+    if df.is_nan() || df <= 0.0 {
+        return f64::NAN;
     }
+    // statrs's inverse of the CDF loses digits past some 10^4 degrees of freedom (1e-4 at 10^6);
+    // there the Cornish–Fisher expansion of t about the normal quantile z is exact to 1e-12.
+    if df > 1e4 {
+        let z = Normal::new(0.0, 1.0).map_or(f64::NAN, |n| n.inverse_cdf(0.975));
+        let (z3, z5) = (z.powi(3), z.powi(5));
+        return z + (z3 + z) / (4.0 * df) + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * df * df);
+    }
+    StudentsT::new(0.0, 1.0, df).map_or(f64::NAN, |t| t.inverse_cdf(0.975))
 }
 
 /// Mean, 95 % half-width and sample size of some numbers.
@@ -38,19 +59,11 @@ impl Estimate {
             f64::NAN
         } else {
             let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-            t95(n - 1) * (var / n as f64).sqrt()
+            t95((n - 1) as f64) * (var / n as f64).sqrt()
         };
         let min = values.iter().copied().fold(f64::INFINITY, f64::min);
         let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         Estimate { n, mean, ci95, min, max }
-    }
-
-    pub fn lo(&self) -> f64 {
-        self.mean - self.ci95.max(0.0)
-    }
-
-    pub fn hi(&self) -> f64 {
-        self.mean + self.ci95.max(0.0)
     }
 
     /// "4.20 ± 0.53" (or "4.20" when there is no interval).
@@ -94,6 +107,139 @@ impl PerRun {
     pub fn get(&self, run: u64) -> Option<f64> {
         self.0.get(&run).copied()
     }
+    /// These values for the runs in `keep` only.
+    pub fn only(&self, keep: impl Fn(u64) -> bool) -> PerRun {
+        PerRun(self.0.iter().filter(|(r, _)| keep(**r)).map(|(&r, &v)| (r, v)).collect())
+    }
+}
+
+/// A share counted per run and pooled over runs: per run, `k` of `n` (see the module docs).
+/// Runs with `n = 0` have no share and are not kept.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Counts(pub std::collections::BTreeMap<u64, (f64, f64)>);
+
+/// A share (or a difference of two) with its 95 % interval, as fractions; NaN ends when there
+/// are too few runs for an interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Share {
+    pub p: f64,
+    pub lo: f64,
+    pub hi: f64,
+    /// Runs it was pooled over (pairs of runs for a paired difference).
+    pub runs: usize,
+}
+
+/// Wilson's score interval of a share `p` of `n` at the quantile `z`, within [0, 1].
+pub fn wilson(p: f64, n: f64, z: f64) -> (f64, f64) {
+    if n.is_nan() || n <= 0.0 || !z.is_finite() {
+        return (f64::NAN, f64::NAN);
+    }
+    let z2 = z * z;
+    let d = 1.0 + z2 / n;
+    let centre = (p + z2 / (2.0 * n)) / d;
+    let half = z / d * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    // At 0 and at 1 an end is exactly the share (rounding would leave it a hair inside).
+    let lo = if p <= 0.0 { 0.0 } else { (centre - half).max(0.0) };
+    let hi = if p >= 1.0 { 1.0 } else { (centre + half).min(1.0) };
+    (lo, hi)
+}
+
+/// Newcombe's hybrid score interval of `pa - pb` from the two shares' intervals and the
+/// correlation `phi` of the two estimates (0 for independent ones).
+pub fn newcombe(pa: f64, (la, ua): (f64, f64), pb: f64, (lb, ub): (f64, f64), phi: f64) -> (f64, f64) {
+    let d = pa - pb;
+    let part = |a: f64, b: f64| (a * a - 2.0 * phi * a * b + b * b).max(0.0).sqrt();
+    ((d - part(pa - la, ub - pb)).max(-1.0), (d + part(ua - pa, pb - lb)).min(1.0))
+}
+
+impl Counts {
+    #[cfg(test)]
+    pub fn from_runs(runs: &[(u64, f64, f64)]) -> Self {
+        let mut c = Counts::default();
+        for &(run, k, n) in runs {
+            c.insert(run, k, n);
+        }
+        c
+    }
+
+    pub fn insert(&mut self, run: u64, k: f64, n: f64) {
+        if n > 0.0 {
+            self.0.insert(run, (k, n));
+        }
+    }
+
+    pub fn runs(&self) -> usize {
+        self.0.len()
+    }
+
+    /// Σk and Σn.
+    pub fn totals(&self) -> (f64, f64) {
+        self.0.values().fold((0.0, 0.0), |(k, n), &(a, b)| (k + a, n + b))
+    }
+
+    /// These counts for the runs in `keep` only.
+    pub fn only(&self, keep: impl Fn(u64) -> bool) -> Counts {
+        Counts(self.0.iter().filter(|(r, _)| keep(**r)).map(|(&r, &c)| (r, c)).collect())
+    }
+
+    /// Each run's part of the pooled share's error, `(k - p n) / N`, by run.
+    fn residuals(&self, p: f64, total: f64) -> std::collections::BTreeMap<u64, f64> {
+        self.0.iter().map(|(&r, &(k, n))| (r, (k - p * n) / total)).collect()
+    }
+
+    /// The pooled share with its interval: Wilson's, over the effective number of workers, at
+    /// Student's t of (runs - 1) degrees of freedom (see the module docs).
+    pub fn share(&self) -> Share {
+        let (k, total) = self.totals();
+        let m = self.runs();
+        let p = if total > 0.0 { k / total } else { f64::NAN };
+        if m < 2 {
+            return Share { p, lo: f64::NAN, hi: f64::NAN, runs: m };
+        }
+        let scale = m as f64 / (m as f64 - 1.0);
+        let between = scale * self.residuals(p, total).values().map(|e| e * e).sum::<f64>();
+        let binomial = p * (1.0 - p) / total;
+        let deff = if binomial > 0.0 { (between / binomial).max(1.0) } else { 1.0 };
+        let (lo, hi) = wilson(p, total / deff, t95(m as f64 - 1.0));
+        Share { p, lo, hi, runs: m }
+    }
+}
+
+/// `a - b` of two pooled shares with its interval: paired by run over the runs both have when
+/// there are two or more of them, else unpaired over all (see the module docs).
+pub fn share_diff(a: &Counts, b: &Counts) -> Share {
+    share_diff_with(a, b, true)
+}
+
+/// `a - b` of two pooled shares of runs that are not paired (other arenas: the same seed
+/// places robots elsewhere).
+pub fn share_diff_independent(a: &Counts, b: &Counts) -> Share {
+    share_diff_with(a, b, false)
+}
+
+fn share_diff_with(a: &Counts, b: &Counts, pair: bool) -> Share {
+    let common = |x: &Counts, y: &Counts| x.only(|r| y.0.contains_key(&r));
+    let (ca, cb) = (common(a, b), common(b, a));
+    let paired = pair && ca.runs() >= 2;
+    let (a, b) = if paired { (&ca, &cb) } else { (a, b) };
+    let (sa, sb) = (a.share(), b.share());
+    let phi = if paired {
+        let ((ka, na), (kb, nb)) = (a.totals(), b.totals());
+        let (ea, eb) = (a.residuals(ka / na, na), b.residuals(kb / nb, nb));
+        let dot = |x: &std::collections::BTreeMap<u64, f64>, y: &std::collections::BTreeMap<u64, f64>| {
+            x.iter().map(|(r, v)| v * y.get(r).copied().unwrap_or(0.0)).sum::<f64>()
+        };
+        let (vab, va, vb) = (dot(&ea, &eb), dot(&ea, &ea), dot(&eb, &eb));
+        if va > 0.0 && vb > 0.0 { (vab / (va * vb).sqrt()).clamp(-1.0, 1.0) } else { 0.0 }
+    } else {
+        0.0
+    };
+    let (lo, hi) = if sa.lo.is_nan() || sb.lo.is_nan() {
+        (f64::NAN, f64::NAN)
+    } else {
+        newcombe(sa.p, (sa.lo, sa.hi), sb.p, (sb.lo, sb.hi), phi)
+    };
+    Share { p: sa.p - sb.p, lo, hi, runs: sa.runs.min(sb.runs) }
 }
 
 /// Least-squares slope and R^2 of y on x.
@@ -120,8 +266,8 @@ mod tests {
     fn mean_and_interval() {
         let e = Estimate::of(&[1.0, 2.0, 3.0, 4.0]);
         assert_eq!(e.mean, 2.5);
-        // s = 1.291, se = 0.6455, t(3) = 3.182
-        assert!((e.ci95 - 3.182 * (1.666_666_7f64 / 4.0).sqrt()).abs() < 1e-6);
+        // s = 1.291, se = 0.6455, t(3) = 3.182446
+        assert!((e.ci95 - 3.182_446 * (1.666_666_7f64 / 4.0).sqrt()).abs() < 1e-5);
         assert!(Estimate::of(&[5.0]).ci95.is_nan());
         assert_eq!(Estimate::of(&[]).n, 0);
     }
@@ -139,23 +285,143 @@ mod tests {
     }
 
     #[test]
-    fn t_has_its_table_then_its_large_sample_values() {
-        assert!(t95(0).is_nan());
-        assert_eq!((t95(1), t95(9), t95(30)), (12.706, 2.262, 2.042));
-        assert_eq!((t95(31), t95(60), t95(61), t95(120), t95(121)), (2.000, 2.000, 1.980, 1.980, 1.960));
+    fn t_quantiles_are_exact_at_every_df() {
+        assert!(t95(0.0).is_nan() && t95(-1.0).is_nan() && t95(f64::NAN).is_nan());
+        // Published values (to 6 decimals): the table of old jumped to 2.000 from 31 on.
+        for (df, t) in [
+            (1.0, 12.706205),
+            (2.0, 4.302653),
+            (9.0, 2.262157),
+            (30.0, 2.042272),
+            (31.0, 2.039513),
+            (60.0, 2.000298),
+            (99.0, 1.984217),
+            (1000.0, 1.962339),
+            (1e4, 1.960201),
+            (1e5, 1.959987),
+            (1e6, 1.959966),
+        ] {
+            assert!((t95(df) - t).abs() < 2e-6, "t({df}) = {} not {t}", t95(df));
+        }
+        // Welch's degrees of freedom are not whole numbers.
+        assert!(t95(9.0) > t95(9.5) && t95(9.5) > t95(10.0));
     }
 
     #[test]
     fn the_interval_of_two_values_and_its_ends() {
         // 1 and 3: mean 2, s^2 = 2, se = 1, t(1) = 12.706.
         let e = Estimate::of(&[1.0, 3.0]);
-        assert_eq!((e.n, e.mean, e.ci95, e.min, e.max), (2, 2.0, 12.706, 1.0, 3.0));
-        assert_eq!((e.lo(), e.hi()), (2.0 - 12.706, 2.0 + 12.706));
+        assert_eq!((e.n, e.mean, e.min, e.max), (2, 2.0, 1.0, 3.0));
+        assert!((e.ci95 - 12.706_204_7).abs() < 1e-6, "{e:?}");
         assert_eq!(e.show(), "2.00 ± 12.71");
-        // One value: no interval, both ends at the mean.
+        // One value: no interval.
         let one = Estimate::of(&[4.0]);
-        assert_eq!((one.lo(), one.hi(), one.show()), (4.0, 4.0, "4.00".to_string()));
+        assert!(one.ci95.is_nan());
+        assert_eq!(one.show(), "4.00");
         assert_eq!(Estimate::of(&[]).show(), "–");
+    }
+
+    #[test]
+    fn wilson_and_newcombe_give_the_published_intervals() {
+        let z = 1.959_964;
+        // Newcombe (1998), single proportions: 81/263, 15/148, 0/20.
+        for ((k, n), (lo, hi)) in
+            [((81.0, 263.0), (0.2553, 0.3662)), ((15.0, 148.0), (0.0624, 0.1605)), ((0.0, 20.0), (0.0, 0.1611))]
+        {
+            let (l, h) = wilson(k / n, n, z);
+            assert!((l - lo).abs() < 5e-5 && (h - hi).abs() < 5e-5, "{k}/{n}: {l} {h}");
+        }
+        // Newcombe (1998), differences, method 10: 56/70 - 48/80 and 9/10 - 3/10.
+        for ((ka, na, kb, nb), (lo, hi)) in
+            [((56.0, 70.0, 48.0, 80.0), (0.0524, 0.3339)), ((9.0, 10.0, 3.0, 10.0), (0.1705, 0.8090))]
+        {
+            let (pa, pb) = (ka / na, kb / nb);
+            let (l, h) = newcombe(pa, wilson(pa, na, z), pb, wilson(pb, nb, z), 0.0);
+            assert!((l - lo).abs() < 5e-5 && (h - hi).abs() < 5e-5, "{ka}/{na} - {kb}/{nb}: {l} {h}");
+        }
+        // A correlation between the two estimates narrows the interval; none: as above.
+        let (pa, pb) = (0.8, 0.6);
+        let (a, b) = (wilson(pa, 70.0, z), wilson(pb, 80.0, z));
+        let (l0, h0) = newcombe(pa, a, pb, b, 0.0);
+        let (l5, h5) = newcombe(pa, a, pb, b, 0.5);
+        assert!(l5 > l0 && h5 < h0, "{l0} {h0} {l5} {h5}");
+        // By hand: d - sqrt(x^2 - 2 phi x y + y^2).
+        let (x, y) = (pa - a.0, b.1 - pb);
+        assert!((l5 - (0.2 - (x * x - x * y + y * y).sqrt())).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_pooled_share_is_the_sum_over_the_sum_and_its_interval_widens_with_the_runs_spread() {
+        // Three runs of 10 workers: 8, 9, 7 placed: 24 of 30.
+        let even = Counts::from_runs(&[(0, 8.0, 10.0), (1, 9.0, 10.0), (2, 7.0, 10.0)]);
+        let s = even.share();
+        assert_eq!((s.p, s.runs), (0.8, 3));
+        assert_eq!(even.totals(), (24.0, 30.0));
+        // The runs vary less than binomial draws would: the design effect is 1, Wilson's
+        // interval of 24 of 30 at t(2).
+        let (lo, hi) = wilson(0.8, 30.0, t95(2.0));
+        assert_eq!((s.lo, s.hi), (lo, hi));
+        // Runs that vary much more: 10, 10, 4 of 10 (the same 24 of 30): a wider interval.
+        let spread = Counts::from_runs(&[(0, 10.0, 10.0), (1, 10.0, 10.0), (2, 4.0, 10.0)]).share();
+        assert_eq!(spread.p, 0.8);
+        assert!(spread.lo < s.lo && spread.hi > s.hi, "{spread:?} {s:?}");
+        // The design effect by hand: residuals (10 - 8)/30, (10 - 8)/30, (4 - 8)/30; between-run
+        // variance 3/2 x 24/900; binomial 0.8 x 0.2 / 30.
+        let deff = 1.5 * 24.0 / 900.0 / (0.16 / 30.0);
+        let (lo, hi) = wilson(0.8, 30.0 / deff, t95(2.0));
+        assert!((spread.lo - lo).abs() < 1e-12 && (spread.hi - hi).abs() < 1e-12);
+        // A run without unsuccessful workers has no share and is not kept.
+        let mut c = even.clone();
+        c.insert(7, 0.0, 0.0);
+        assert_eq!(c, even);
+        // One run: a share, no interval.
+        let one = Counts::from_runs(&[(0, 3.0, 4.0)]).share();
+        assert!(one.p == 0.75 && one.lo.is_nan() && one.hi.is_nan());
+        assert!(Counts::default().share().p.is_nan());
+    }
+
+    #[test]
+    fn at_the_ceiling_every_interval_keeps_a_width() {
+        // Ten runs, every unsuccessful worker placed in every run: 100 %, and the per-run mean's
+        // interval collapses to nothing, but the pooled one does not.
+        let all: Vec<(u64, f64, f64)> = (0..10).map(|r| (r, 3.0 + (r % 3) as f64, 3.0 + (r % 3) as f64)).collect();
+        let full = Counts::from_runs(&all);
+        let per_run = Estimate::of(&[100.0; 10]);
+        assert_eq!(per_run.ci95, 0.0, "the per-run interval collapses");
+        let s = full.share();
+        assert_eq!((s.p, s.hi), (1.0, 1.0));
+        assert!(s.lo < 0.9 && s.lo > 0.7, "{s:?}");
+        // And at 0 %.
+        let none = Counts::from_runs(&all.iter().map(|&(r, _, n)| (r, 0.0, n)).collect::<Vec<_>>()).share();
+        assert!(none.p == 0.0 && none.lo == 0.0 && none.hi > 0.1 && none.hi < 0.3, "{none:?}");
+        // Two methods both at the ceiling on the same seeds: their difference is 0, and its
+        // interval straddles 0 with a width, so "higher" can be neither shown nor refuted.
+        let d = share_diff(&full, &full);
+        assert_eq!(d.p, 0.0);
+        assert!(d.lo < -0.1 && d.hi > 0.1, "{d:?}");
+    }
+
+    #[test]
+    fn differences_of_shares_are_paired_by_run_when_they_can_be() {
+        // B moves with A run by run, two points below: pairing narrows the interval.
+        let a = Counts::from_runs(&[(0, 9.0, 10.0), (1, 5.0, 10.0), (2, 8.0, 10.0), (3, 4.0, 10.0)]);
+        let b = Counts::from_runs(&[(0, 8.0, 10.0), (1, 4.0, 10.0), (2, 7.0, 10.0), (3, 3.0, 10.0)]);
+        let paired = share_diff(&a, &b);
+        assert!((paired.p - 0.1).abs() < 1e-12 && paired.runs == 4);
+        // The same runs under other names: nothing to pair, independent.
+        let b_elsewhere = Counts(b.0.iter().map(|(r, c)| (r + 100, *c)).collect());
+        let unpaired = share_diff(&a, &b_elsewhere);
+        assert!((unpaired.p - 0.1).abs() < 1e-12);
+        assert!(paired.hi - paired.lo < unpaired.hi - unpaired.lo, "{paired:?} {unpaired:?}");
+        // Unpaired is Newcombe's interval of the two shares.
+        let (sa, sb) = (a.share(), b.share());
+        assert_eq!((unpaired.lo, unpaired.hi), newcombe(sa.p, (sa.lo, sa.hi), sb.p, (sb.lo, sb.hi), 0.0));
+        // Only the common runs are paired.
+        let mut longer = a.clone();
+        longer.insert(9, 0.0, 10.0);
+        assert_eq!(share_diff(&longer, &b), paired);
+        // Runs of other arenas are not paired, whatever their indices.
+        assert_eq!(share_diff_independent(&a, &b), unpaired);
     }
 
     #[test]

@@ -72,7 +72,29 @@ fn place_scenario(out: &Path, name: &str, text: &str) -> Result<(String, String)
     Ok((rel, fnv(text)))
 }
 
-/// The paper's two experiments (PAPER X1, PAPER X2).
+/// The environment label of experiment 2's method 4 under the other reading of PAPER K1: its
+/// station hears only what reaches it.
+pub const HEARD_ENV: &str = "3g3b-heard";
+
+/// `text` (a scenario) with `field` set to `value` in every station of `method`.
+fn set_stations(text: &str, method: Method, field: &str, value: toml::Value) -> Result<String, String> {
+    let mut table: toml::Table = text.parse().map_err(|e| format!("not TOML: {e}"))?;
+    let stations = table.get_mut("stations").and_then(toml::Value::as_array_mut).ok_or("no [[stations]]")?;
+    for st in stations {
+        let st = st.as_table_mut().ok_or("a station is not a table")?;
+        let of_method = st
+            .get("methods")
+            .and_then(toml::Value::as_array)
+            .is_some_and(|ms| ms.iter().any(|m| m.as_str() == Some(method.name())));
+        if of_method {
+            st.insert(field.to_string(), value.clone());
+        }
+    }
+    toml::to_string(&table).map_err(|e| e.to_string())
+}
+
+/// The paper's two experiments (PAPER X1, PAPER X2), and method 4 of experiment 2 once more
+/// under the other reading of its station (PAPER K1).
 pub fn paper(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Result<Sweep, Failure> {
     let mut configs = Vec::new();
     for (name, text) in PAPER_SCENARIOS {
@@ -94,16 +116,58 @@ pub fn paper(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Result<Swe
             });
         }
     }
+    let heard = set_stations(PAPER_SCENARIOS[4].1, Method::CENTRALIZED, "omniscient", toml::Value::Boolean(false))
+        .map_err(|e| Failure::Runtime(anyhow!("{HEARD_ENV}: {e}")))?;
+    let (scenario, scenario_hash) = place_scenario(out, &format!("exp2-{HEARD_ENV}"), &heard)?;
+    configs.push(Config {
+        experiment: "exp2".into(),
+        env: HEARD_ENV.into(),
+        method: Method::CENTRALIZED,
+        scenario,
+        scenario_hash,
+        kills: Vec::new(),
+    });
     Ok(Sweep { name: "paper".into(), runs, seed, ticks, configs })
 }
 
 /// Worker failures the robustness study applies at the threshold.
 pub const ROBUSTNESS_WORKER_FAILURES: [u16; 4] = [0, 1, 3, 5];
 
-/// The robustness study (PAPER F1, PAPER F2, PAPER F3): every method on experiment 2's scenario with 0, 1, 3
-/// and 5 random workers killed at the threshold; methods 3 and 4 also with 1 and 3 couriers
-/// killed, and with their key station killed (method 3: the middle one of the chain; method 4:
-/// the only one), all at the threshold.
+/// When the robustness study kills Chapar agents: from the start (tick 1), at the threshold
+/// `t`, and in the middle of the decision phase, 50 ticks later, when about half of the trips
+/// to chosen spots have ended (their median length is 28-46 ticks).
+pub fn robustness_ticks(t: u64) -> [u64; 3] {
+    [1, t, t + 50]
+}
+
+/// The sets of Chapar agents the robustness study kills, by method: (label, agents).
+fn kill_sets(sc: &Scenario) -> Vec<(Method, &'static str, Vec<String>)> {
+    let couriers: Vec<String> = (1..=sc.couriers.count).map(|c| format!("courier:{c}")).collect();
+    let chain: Vec<String> = sc.stations_for(Method::DECENTRALIZED).map(|s| format!("station:{}", s.id)).collect();
+    let middle: Vec<String> = sc
+        .stations_for(Method::DECENTRALIZED)
+        .nth(chain.len() / 2)
+        .map(|s| format!("station:{}", s.id))
+        .into_iter()
+        .collect();
+    let central: Vec<String> = sc.stations_for(Method::CENTRALIZED).map(|s| format!("station:{}", s.id)).collect();
+    let both = |a: &[String], b: &[String]| a.iter().chain(b).cloned().collect::<Vec<_>>();
+    vec![
+        (Method::DECENTRALIZED, "couriers", couriers.clone()),
+        (Method::DECENTRALIZED, "stations", chain.clone()),
+        (Method::DECENTRALIZED, "middle-station", middle),
+        (Method::DECENTRALIZED, "all-chapar", both(&couriers, &chain)),
+        (Method::CENTRALIZED, "couriers", couriers.clone()),
+        (Method::CENTRALIZED, "central-station", central.clone()),
+        (Method::CENTRALIZED, "all-chapar", both(&couriers, &central)),
+    ]
+}
+
+/// The robustness study (PAPER F1, PAPER F2, PAPER F3): every method on experiment 2's scenario
+/// with 0, 1, 3 and 5 random workers killed at the threshold (F1); and methods 3 and 4 with
+/// their couriers, their stations (method 3: all, or the middle one of the chain; method 4:
+/// the only one) or all their Chapar agents killed, each at every tick of
+/// [`robustness_ticks`] (F2, F3).
 pub fn robustness(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Result<Sweep, Failure> {
     let (name, text) = PAPER_SCENARIOS[4];
     let (scenario, scenario_hash) = place_scenario(out, name, text)?;
@@ -126,27 +190,43 @@ pub fn robustness(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Resul
             push(format!("workers-{k}"), method, kills);
         }
     }
-    for method in Method::paper_methods().filter(|m| m.uses_chapar()) {
-        push("couriers-1".into(), method, vec![format!("courier:1@{at}")]);
-        push("couriers-3".into(), method, (1..=3).map(|c| format!("courier:{c}@{at}")).collect());
-    }
-    // The scenario's stations in file order: 1-3 the decentralized chain, 4 the central one.
-    let middle = sc.stations_for(Method::DECENTRALIZED).nth(1).map(|s| s.id);
-    let only = sc.stations_for(Method::CENTRALIZED).next().map(|s| s.id);
-    if let (Some(m), Some(o)) = (middle, only) {
-        push("station-middle".into(), Method::DECENTRALIZED, vec![format!("station:{m}@{at}")]);
-        push("station-only".into(), Method::CENTRALIZED, vec![format!("station:{o}@{at}")]);
+    for tick in robustness_ticks(at) {
+        for (method, set, agents) in kill_sets(&sc) {
+            let kills = agents.iter().map(|a| format!("{a}@{tick}")).collect();
+            push(crate::claims::robustness_case(set, tick), method, kills);
+        }
     }
     Ok(Sweep { name: "robustness".into(), runs, seed, ticks, configs })
 }
 
+/// Our additions to the paper, each a scenario value off by default, which the ablation study
+/// turns on one at a time (and all together): (label, what it is, dotted path, TOML value).
+pub const ADDITIONS: [(&str, &str, &str, &str); 4] = [
+    ("claims", "the claim field: a deployed worker's flood says where it works (W7)", "method.claims", "true"),
+    ("smaller-hops", "a replaced row keeps the smaller hop count (M3)", "method.merge_hops", "\"smaller\""),
+    ("station-flood", "stations also flood every 4 ticks, as robots do (K1)", "method.station_flood_period_ticks", "4"),
+    ("unlimited-couriers", "couriers never run out of energy", "couriers.battery_ticks", "\"unlimited\""),
+];
+
+/// The environment label of an addition of ours (`3g3b+claims`), or of all of them (`3g3b+ours`).
+pub fn addition_env(label: &str) -> String {
+    format!("3g3b+{label}")
+}
+
+/// A TOML value written as in a file (`0.5`, `true`, `"smaller"`).
+fn toml_value(text: &str) -> Result<toml::Value, String> {
+    let t: toml::Table = format!("v = {text}").parse().map_err(|e| format!("`{text}` is not a TOML value: {e}"))?;
+    t.get("v").cloned().ok_or_else(|| format!("`{text}` is not a TOML value"))
+}
+
 /// The ablation study (ours, not in the paper): experiment 2's scenario under every registered
 /// method, the paper's four and ours side by side (nearest-needed shows what PAPER W5's colour
-/// and hop ordering buy).
+/// and hop ordering buy); and the paper's four with each of our additions to the paper
+/// ([`ADDITIONS`]) turned on, one at a time and all together.
 pub fn ablation(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Result<Sweep, Failure> {
     let (name, text) = PAPER_SCENARIOS[4];
     let (scenario, scenario_hash) = place_scenario(out, name, text)?;
-    let configs = Method::all()
+    let mut configs: Vec<Config> = Method::all()
         .map(|method| Config {
             experiment: "ablation".into(),
             env: "3g3b".into(),
@@ -156,6 +236,34 @@ pub fn ablation(out: &Path, runs: u32, seed: u64, ticks: Option<u64>) -> Result<
             kills: Vec::new(),
         })
         .collect();
+    let set = |table: &mut toml::Table, path: &str, value: &str| -> Result<(), Failure> {
+        let v = toml_value(value).map_err(|e| Failure::Runtime(anyhow!(e)))?;
+        set_dotted(table, path, v).map_err(|e| Failure::Runtime(anyhow!("{path}: {e}")))
+    };
+    let base: toml::Table = text.parse().map_err(|e| Failure::Runtime(anyhow!("{name}: {e}")))?;
+    let mut all = base.clone();
+    let mut variants = Vec::new();
+    for (label, _, path, value) in ADDITIONS {
+        let mut t = base.clone();
+        set(&mut t, path, value)?;
+        set(&mut all, path, value)?;
+        variants.push((label, t));
+    }
+    variants.push(("ours", all));
+    for (label, table) in variants {
+        let text = toml::to_string(&table).map_err(|e| Failure::Runtime(e.into()))?;
+        let (scenario, scenario_hash) = place_scenario(out, &format!("{name}_{label}"), &text)?;
+        for method in Method::paper_methods() {
+            configs.push(Config {
+                experiment: "ablation".into(),
+                env: addition_env(label),
+                method,
+                scenario: scenario.clone(),
+                scenario_hash: scenario_hash.clone(),
+                kills: Vec::new(),
+            });
+        }
+    }
     Ok(Sweep { name: "ablation".into(), runs, seed, ticks, configs })
 }
 
@@ -183,103 +291,166 @@ pub fn scale(out: &Path, sizes: &[u32], runs: u32, seed: u64, ticks: Option<u64>
     Ok(Sweep { name: "scale".into(), runs, seed, ticks, configs })
 }
 
-/// One value of ours (PAPER X3) the sensitivity study varies, with its levels; the default of
-/// the paper scenarios is among them.
+/// One value of ours (PAPER X3), or one reading of the paper, that the sensitivity study
+/// varies, with its levels; the default of the paper scenarios is among them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Knob {
     /// The label in tables and file names.
     pub name: &'static str,
     /// What it is, for the summary.
     pub what: &'static str,
-    /// The dotted scenario path it sets (`stations[].receive_range_m`: every station's receive
-    /// range, as a multiple of its own range).
+    /// Where it is set: a dotted scenario path (`radio.worker_range_m`), a field of every
+    /// station of a method (`stations[decentralized].range_m`), or the spacing of a method's
+    /// chain (`stations[decentralized].spacing_m`: the stations keep their order and their
+    /// middle, each the spacing from the next).
     pub path: &'static str,
-    pub levels: &'static [f64],
-    pub default: f64,
-    /// Written as a TOML integer.
-    pub integer: bool,
+    /// The levels as TOML values (`0.5`, `true`, `"on_change"`).
+    pub levels: &'static [&'static str],
+    pub default: &'static str,
 }
 
-/// The values of ours that the paper's conclusions might depend on, each varied one at a time
-/// around the paper scenarios' defaults (`chapar experiment sensitivity`).
-pub const KNOBS: [Knob; 7] = [
+/// The values of ours and the readings that the paper's conclusions might depend on, each
+/// varied one at a time around the paper scenarios' defaults (`chapar experiment sensitivity`).
+pub const KNOBS: [Knob; 13] = [
     Knob {
         name: "run_ticks",
         what: "run length (ticks; the threshold is at 250)",
         path: "framework.run_ticks",
-        levels: &[500.0, 750.0, 1000.0, 1500.0],
-        default: 1000.0,
-        integer: true,
+        levels: &["500", "750", "1000", "1500"],
+        default: "1000",
     },
     Knob {
         name: "worker_range_m",
         what: "worker radio range (m; E4 asks for more than 0.424)",
         path: "radio.worker_range_m",
-        levels: &[0.45, 0.5, 0.75, 1.0],
-        default: 0.5,
-        integer: false,
+        levels: &["0.45", "0.5", "0.75", "1.0"],
+        default: "0.5",
     },
     Knob {
         name: "flood_period_ticks",
         what: "flood period (ticks between two floods of a robot's table, M4)",
         path: "radio.flood_period_ticks",
-        levels: &[1.0, 4.0, 16.0, 64.0],
-        default: 4.0,
-        integer: true,
+        levels: &["1", "4", "16", "64"],
+        default: "4",
     },
     Knob {
         name: "courier_speed_mps",
         what: "courier speed (m/s; workers go 0.1)",
         path: "couriers.speed_mps",
-        levels: &[0.15, 0.3, 0.6],
-        default: 0.3,
-        integer: false,
+        levels: &["0.15", "0.3", "0.6"],
+        default: "0.3",
+    },
+    Knob {
+        name: "courier_battery_ticks",
+        what: "courier battery (ticks of operation; the default is a worker's whole battery)",
+        path: "couriers.battery_ticks",
+        levels: &["300", "600", "1250", "\"unlimited\""],
+        default: "1250",
     },
     Knob {
         name: "work_ticks",
         what: "working energy (ticks of work in a spot, W3)",
         path: "workers.work_ticks",
-        levels: &[100.0, 250.0, 500.0, 100000.0],
-        default: 500.0,
-        integer: true,
+        levels: &["100", "250", "500", "100000"],
+        default: "500",
+    },
+    Knob {
+        name: "chain_range_m",
+        what: "range of method 3's stations (m; 0.75 apart, C1: 0.6 breaks the chain, 1.5 reaches past the next)",
+        path: "stations[decentralized].range_m",
+        levels: &["0.6", "0.8", "1.0", "1.5"],
+        default: "0.8",
+    },
+    Knob {
+        name: "chain_spacing_m",
+        what: "spacing of method 3's stations (m; range 0.8, C1: 0.9 breaks the chain)",
+        path: "stations[decentralized].spacing_m",
+        levels: &["0.6", "0.75", "0.9"],
+        default: "0.75",
+    },
+    Knob {
+        name: "central_omniscient",
+        what: "method 4's station hears the whole arena (K1's \"omniscient\"), or only what reaches it",
+        path: "stations[centralized].omniscient",
+        levels: &["true", "false"],
+        default: "true",
+    },
+    Knob {
+        name: "station_sends",
+        what: "when stations send (K1: a message not similar to theirs, or only a change of their table)",
+        path: "method.station_sends",
+        levels: &["\"on_difference\"", "\"on_change\""],
+        default: "\"on_difference\"",
+    },
+    Knob {
+        name: "station_flood_period_ticks",
+        what: "stations' periodic flood (ticks; ours, 0: none)",
+        path: "method.station_flood_period_ticks",
+        levels: &["0", "4", "16"],
+        default: "0",
     },
     Knob {
         name: "hop_category_width",
         what: "hop-category width (hops, W5)",
         path: "method.hop_category_width",
-        levels: &[1.0, 5.0, 10.0, 100.0],
-        default: 5.0,
-        integer: true,
+        levels: &["1", "5", "10", "100"],
+        default: "5",
     },
     Knob {
         name: "decision_attempts",
         what: "decision attempts before a return (W7)",
         path: "method.decision_attempts",
-        levels: &[1.0, 3.0, 5.0, 10.0],
-        default: 3.0,
-        integer: true,
+        levels: &["1", "3", "5", "10"],
+        default: "3",
     },
 ];
 
+/// A level as tables and file names show it: `0.75`, `on_change`.
+pub fn level_text(level: &str) -> &str {
+    level.trim_matches('"')
+}
+
 /// The environment label of a knob at a level: `worker_range_m=0.75`; the defaults share
 /// one configuration, `default`.
-pub fn knob_env(k: &Knob, level: f64) -> String {
-    if level == k.default { "default".into() } else { format!("{}={level}", k.name) }
+pub fn knob_env(k: &Knob, level: &str) -> String {
+    if level == k.default { "default".into() } else { format!("{}={}", k.name, level_text(level)) }
 }
 
 /// `text` (a scenario) with `knob` at `level`.
-pub fn with_knob(text: &str, knob: &Knob, level: f64) -> Result<String, String> {
-    let mut table: toml::Table = text.parse().map_err(|e| format!("not TOML: {e}"))?;
-    if let Some(field) = knob.path.strip_prefix("stations[].") {
-        let stations = table.get_mut("stations").and_then(toml::Value::as_array_mut).ok_or("no [[stations]]")?;
-        for s in stations {
-            let s = s.as_table_mut().ok_or("a station is not a table")?;
-            let range = s.get("range_m").and_then(toml::Value::as_float).ok_or("a station without range_m")?;
-            s.insert(field.to_string(), toml::Value::Float(level * range));
-        }
-    } else {
-        let value = if knob.integer { toml::Value::Integer(level as i64) } else { toml::Value::Float(level) };
+pub fn with_knob(text: &str, knob: &Knob, level: &str) -> Result<String, String> {
+    let value = toml_value(level)?;
+    let Some(rest) = knob.path.strip_prefix("stations[") else {
+        let mut table: toml::Table = text.parse().map_err(|e| format!("not TOML: {e}"))?;
         set_dotted(&mut table, knob.path, value)?;
+        return toml::to_string(&table).map_err(|e| e.to_string());
+    };
+    let (method, field) = rest.split_once("].").ok_or("a station path is stations[METHOD].FIELD")?;
+    let method: Method = method.parse()?;
+    if field != "spacing_m" {
+        return set_stations(text, method, field, value);
+    }
+    let spacing = value.as_float().ok_or("a spacing is a number")?;
+    let mut table: toml::Table = text.parse().map_err(|e| format!("not TOML: {e}"))?;
+    let stations = table.get_mut("stations").and_then(toml::Value::as_array_mut).ok_or("no [[stations]]")?;
+    let mut chain: Vec<&mut toml::Table> = stations
+        .iter_mut()
+        .filter_map(toml::Value::as_table_mut)
+        .filter(|st| {
+            st.get("methods")
+                .and_then(toml::Value::as_array)
+                .is_some_and(|ms| ms.iter().any(|m| m.as_str() == Some(method.name())))
+        })
+        .collect();
+    let x = |st: &toml::Table| st.get("center_m").and_then(toml::Value::as_array).and_then(|c| c.first()?.as_float());
+    let xs: Option<Vec<f64>> = chain.iter().map(|st| x(st)).collect();
+    let xs = xs.ok_or("a station without center_m = [x, y]")?;
+    let middle = xs.iter().sum::<f64>() / xs.len().max(1) as f64;
+    let n = chain.len() as f64;
+    for (i, st) in chain.iter_mut().enumerate() {
+        let at = middle + (i as f64 - (n - 1.0) / 2.0) * spacing;
+        if let Some(c) = st.get_mut("center_m").and_then(toml::Value::as_array_mut) {
+            c[0] = toml::Value::Float(at);
+        }
     }
     toml::to_string(&table).map_err(|e| e.to_string())
 }

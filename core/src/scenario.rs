@@ -1075,7 +1075,9 @@ impl Validator<'_> {
                     RawBattery::Ticks(t) => t.to_string(),
                     RawBattery::Word(w) => format!("\"{w}\""),
                 };
-                return Err(self.err("couriers.battery_ticks", format!("a number of ticks ≥ 1 or \"unlimited\", got {got}")));
+                return Err(
+                    self.err("couriers.battery_ticks", format!("a number of ticks ≥ 1 or \"unlimited\", got {got}"))
+                );
             }
         };
         let return_ticks = match raw.couriers.return_ticks {

@@ -17,7 +17,8 @@ fn paper_sweep_writes_everything_resumes_and_refuses_other_parameters() {
     };
     let first = run(&["--runs", "1"]);
     assert!(first.status.success(), "{}", stderr(&first));
-    assert!(stderr(&first).contains("12 of 12 runs to do"), "{}", stderr(&first));
+    // Experiment 1 (4 x 2), experiment 2 (4), and method 4 under the other reading of K1.
+    assert!(stderr(&first).contains("13 of 13 runs to do"), "{}", stderr(&first));
     for f in ["exp1.csv", "exp2.csv", "runs.jsonl", "summary.md", "params.json"] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
@@ -27,9 +28,9 @@ fn paper_sweep_writes_everything_resumes_and_refuses_other_parameters() {
             assert!(std::fs::metadata(&p).map(|m| m.len() > 1000).unwrap_or(false), "{} missing or empty", p.display());
         }
     }
-    assert_eq!(lines(&out.join("runs.jsonl")), 12);
+    assert_eq!(lines(&out.join("runs.jsonl")), 13);
     assert_eq!(lines(&out.join("exp1.csv")), 1 + 8, "header + 4 environments x 2 methods");
-    assert_eq!(lines(&out.join("exp2.csv")), 1 + 4);
+    assert_eq!(lines(&out.join("exp2.csv")), 1 + 5, "4 methods and the other reading of method 4");
     let header = std::fs::read_to_string(out.join("exp2.csv")).expect("csv");
     let header = header.lines().next().unwrap_or_default();
     assert!(header.starts_with("experiment,env,method,run,seed,"), "{header}");
@@ -37,10 +38,12 @@ fn paper_sweep_writes_everything_resumes_and_refuses_other_parameters() {
     let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary");
     // Every claim of PAPER X1 and PAPER X2 is judged (the verdicts themselves are tested on made-up numbers
     // in launch/claims.rs); one run per configuration has no interval, so none is shown.
+    // (One list: one run is no more than the paper's ten.)
     let v = verdicts(&summary);
-    assert_eq!(v.len(), 12, "{summary}");
+    assert_eq!(v.len(), 15, "{summary}");
     assert!(v.iter().all(|x| x == "not shown" || x == "holds by construction"), "{v:?}");
-    assert!(summary.contains("eventually working"), "{summary}");
+    assert!(summary.contains("eventually working") && summary.contains("station hears what reaches it"), "{summary}");
+    assert!(!summary.contains("Where ten runs cannot decide"), "{summary}");
     let first_record: serde_json::Value = serde_json::from_str(
         std::fs::read_to_string(out.join("runs.jsonl")).expect("jsonl").lines().next().unwrap_or("{}"),
     )
@@ -50,14 +53,14 @@ fn paper_sweep_writes_everything_resumes_and_refuses_other_parameters() {
     // The same parameters again: nothing to run, nothing appended.
     let again = run(&["--runs", "1"]);
     assert!(again.status.success(), "{}", stderr(&again));
-    assert!(stderr(&again).contains("0 of 12 runs to do"), "{}", stderr(&again));
-    assert_eq!(lines(&out.join("runs.jsonl")), 12);
+    assert!(stderr(&again).contains("0 of 13 runs to do"), "{}", stderr(&again));
+    assert_eq!(lines(&out.join("runs.jsonl")), 13);
 
     // Other parameters in the same directory are refused...
     let other = run(&["--runs", "2"]);
     assert_eq!(other.status.code(), Some(2), "{}", stderr(&other));
     assert!(stderr(&other).contains("different parameters"), "{}", stderr(&other));
-    assert_eq!(lines(&out.join("runs.jsonl")), 12, "and nothing is lost");
+    assert_eq!(lines(&out.join("runs.jsonl")), 13, "and nothing is lost");
 }
 
 #[test]
@@ -74,8 +77,8 @@ fn a_torn_last_line_is_dropped_and_that_run_done_again() {
     std::fs::write(&path, &text[..cut]).expect("write");
     let o = run();
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("1 of 12 runs to do"), "{}", stderr(&o));
-    assert_eq!(lines(&path), 12);
+    assert!(stderr(&o).contains("1 of 13 runs to do"), "{}", stderr(&o));
+    assert_eq!(lines(&path), 13);
     assert!(
         std::fs::read_to_string(&path)
             .expect("jsonl")
@@ -144,7 +147,9 @@ fn the_ablation_runs_every_registered_method_and_shows_no_paper_value_for_ours()
         chapar().args(["experiment", "ablation", "--runs", "2", "--ticks", "400", "--in-process", "--out"]).arg(&out),
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    let n = chapar_core::Method::all().count();
+    // Every method at the defaults, and the paper's four with each of our four additions and
+    // with all of them.
+    let n = chapar_core::Method::all().count() + 5 * 4;
     assert!(stderr(&o).contains(&format!("{0} of {0} runs to do", 2 * n)), "{}", stderr(&o));
     let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary");
     for m in chapar_core::Method::all() {
@@ -152,9 +157,12 @@ fn the_ablation_runs_every_registered_method_and_shows_no_paper_value_for_ours()
         let row = row.unwrap_or_else(|| panic!("a row for {m}: {summary}"));
         let cells: Vec<&str> = row.split('|').map(str::trim).collect();
         let paper = m.paper().map_or("—".to_string(), |p| p.absorption_pct.to_string());
-        assert_eq!(cells[4], paper, "{m}'s paper column: {row}");
+        assert_eq!(cells[5], paper, "{m}'s paper column: {row}");
     }
-    assert!(summary.contains("| absorption % |") && summary.contains("static - nearest-needed"), "{summary}");
+    assert!(summary.contains("| absorption %, pooled |") && summary.contains("static - nearest-needed"), "{summary}");
+    for addition in ["claims", "smaller-hops", "station-flood", "unlimited-couriers", "ours"] {
+        assert!(summary.lines().any(|l| l.starts_with(&format!("| {addition} |"))), "{addition}: {summary}");
+    }
     assert!(out.join("ablation.png").is_file() && out.join("ablation.svg").is_file());
 }
 
@@ -169,33 +177,48 @@ fn the_sensitivity_study_varies_each_value_and_judges_the_papers_order_at_each_l
             .arg(&out),
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    // One default configuration and every other level of the eight values, each for 4 methods.
-    assert!(stderr(&o).contains("184 of 184 runs to do"), "{}", stderr(&o));
+    // One default configuration and every other level of the thirteen values, each for 4 methods.
+    assert!(stderr(&o).contains("264 of 264 runs to do"), "{}", stderr(&o));
     let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary");
     for knob in [
         "run_ticks",
         "worker_range_m",
         "flood_period_ticks",
         "courier_speed_mps",
+        "courier_battery_ticks",
         "work_ticks",
-        "receive_range",
+        "chain_range_m",
+        "chain_spacing_m",
+        "central_omniscient",
+        "station_sends",
+        "station_flood_period_ticks",
         "hop_category_width",
         "decision_attempts",
     ] {
         assert!(summary.contains(&format!("### {knob}")), "{knob}: {summary}");
     }
-    // A verdict on the paper's order in every row of every table (30 levels).
+    // A verdict on the paper's order in every row of every table (45 levels).
     let rows = summary
         .lines()
         .filter(|l| l.ends_with("| holds |") || l.ends_with("| does not hold |") || l.ends_with("| not shown |"))
         .count();
-    assert_eq!(rows, 30, "{summary}");
+    assert_eq!(rows, 45, "{summary}");
     assert!(out.join("sensitivity.png").is_file() && out.join("sensitivity.svg").is_file());
     // The variants really differ where they should.
-    let range = std::fs::read_to_string(out.join("scenarios/exp2-3g3b_worker_range_m_0.75.toml")).expect("variant");
-    assert!(range.contains("worker_range_m = 0.75"), "{range}");
-    let rx = std::fs::read_to_string(out.join("scenarios/exp2-3g3b_receive_range_0.toml")).expect("variant");
-    assert_eq!(rx.matches("receive_range_m = 0.0").count(), 4, "every station: {rx}");
+    let variant =
+        |name: &str| std::fs::read_to_string(out.join(format!("scenarios/exp2-3g3b_{name}.toml"))).expect("variant");
+    assert!(variant("worker_range_m_0.75").contains("worker_range_m = 0.75"));
+    // Method 3's three stations, not method 4's.
+    let range = variant("chain_range_m_1.0");
+    assert_eq!(range.matches("range_m = 1.0").count(), 3, "{range}");
+    assert!(range.contains("range_m = 2.2"), "{range}");
+    let spacing = variant("chain_spacing_m_0.6");
+    for x in ["[0.9", "[1.5", "[2.1"] {
+        assert!(spacing.contains(&format!("center_m = {x}")), "{x}: {spacing}");
+    }
+    assert!(variant("central_omniscient_false").contains("omniscient = false"));
+    assert!(variant("station_sends_on_change").contains("station_sends = \"on_change\""));
+    assert!(variant("courier_battery_ticks_unlimited").contains("battery_ticks = \"unlimited\""));
 }
 
 #[test]

@@ -328,12 +328,17 @@ fn the_robustness_experiment_writes_its_tables_and_figures() {
     let _serial = serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("rob");
-    let o = output(chapar().args(["experiment", "robustness", "--runs", "1", "--ticks", "300", "--out"]).arg(&out));
+    // Chapar agents die at ticks 1, 250 and 300: the runs are 400 ticks long.
+    let o = output(chapar().args(["experiment", "robustness", "--runs", "1", "--ticks", "400", "--out"]).arg(&out));
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("22 of 22 runs to do"), "{}", stderr(&o));
+    // 4 methods x 4 worker failures; 7 sets of Chapar agents x 3 times.
+    assert!(stderr(&o).contains("37 of 37 runs to do"), "{}", stderr(&o));
     let csv = std::fs::read_to_string(out.join("robustness.csv")).expect("csv");
-    assert_eq!(csv.lines().count(), 1 + 22);
-    assert!(csv.contains("station-only") && csv.contains("workers-5"), "{csv}");
+    assert_eq!(csv.lines().count(), 1 + 37);
+    assert!(
+        csv.contains("middle-station@1") && csv.contains("central-station@300") && csv.contains("workers-5"),
+        "{csv}"
+    );
     for fig in [
         "robust-absorption",
         "robust-absorption-survivors",
@@ -345,15 +350,19 @@ fn the_robustness_experiment_writes_its_tables_and_figures() {
         assert!(out.join(format!("{fig}.png")).is_file() && out.join(format!("{fig}.svg")).is_file(), "{fig}");
     }
     let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary");
-    assert_eq!(crate::util::verdicts(&summary).len(), 5, "F1 twice, F2 twice, F3: {summary}");
+    assert_eq!(crate::util::verdicts(&summary).len(), 2 + 3 * 3, "F1 twice; F2 twice and F3 at each time: {summary}");
     // Every run of a failure case reports its failures.
     let runs = std::fs::read_to_string(out.join("runs.jsonl")).expect("jsonl");
     for line in runs.lines() {
         let v: Value = serde_json::from_str(line).expect("json");
-        let want = match v["env"].as_str().unwrap_or("") {
-            "workers-1" | "couriers-1" | "station-middle" | "station-only" => 1,
-            "workers-3" | "couriers-3" => 3,
-            "workers-5" => 5,
+        let env = v["env"].as_str().unwrap_or("");
+        let set = env.split('@').next().unwrap_or("");
+        let want = match (set, v["method"].as_str().unwrap_or("")) {
+            ("workers-1" | "middle-station" | "central-station", _) => 1,
+            ("workers-3" | "couriers" | "stations", _) => 3,
+            ("workers-5", _) => 5,
+            ("all-chapar", "decentralized") => 6,
+            ("all-chapar", "centralized") => 4,
             _ => 0,
         };
         assert_eq!(v["faults"].as_array().map(Vec::len), Some(want), "{}", v["env"]);

@@ -79,10 +79,17 @@ impl CourierParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 enum Mode {
     Roaming,
-    ToStation { station: usize },
-    AtStation { until: u64 },
+    ToStation {
+        station: usize,
+    },
+    AtStation {
+        until: u64,
+    },
     /// To the charger nearest to where it set out from (its centre and radius).
-    Returning { charger: [f64; 2], radius: f64 },
+    Returning {
+        charger: [f64; 2],
+        radius: f64,
+    },
     Charging,
 }
 

@@ -59,8 +59,7 @@ impl Station {
             StationSends::OnDifference => changed || heard.stale,
             StationSends::OnChange => changed,
         };
-        let periodic =
-            self.p.flood_period_ticks > 0 && super::flood_due(s.tick, self.p.id, self.p.flood_period_ticks);
+        let periodic = self.p.flood_period_ticks > 0 && super::flood_due(s.tick, self.p.id, self.p.flood_period_ticks);
         if !self.table.is_empty() && (answer || periodic) {
             action.message = Some(self.heard.encode(&self.table, None));
         }

@@ -1638,7 +1638,6 @@ fn m3_a_record_of_one_history_is_never_read_against_another() {
     assert_eq!(twins.shared.0.passed_over, 0);
 }
 
-
 #[test]
 fn e6_a_tick_spends_one_tick_of_foraging_energy_when_a_survey_starts_in_it_too() {
     // A black worker starts in the green spot (of the other colour): a survey starts in its

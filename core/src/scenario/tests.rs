@@ -112,8 +112,8 @@ fn the_values_of_ours_have_their_defaults_and_are_checked() {
     assert!(sc.method.courier_visit_stagger);
     assert!(!sc.stations[0].omniscient, "X4: a station hears what reaches it, unless named omniscient");
     assert_eq!(sc.stations[0].hears_from(0.5), 0.5, "X4: as far as the sender transmits");
-    let omni = Scenario::from_toml(&replaced("range_m = 1.0", "range_m = 1.0\nomniscient = true"), "o.toml")
-        .expect("valid");
+    let omni =
+        Scenario::from_toml(&replaced("range_m = 1.0", "range_m = 1.0\nomniscient = true"), "o.toml").expect("valid");
     assert!(omni.stations[0].omniscient);
     assert_eq!(omni.stations[0].hears_from(0.5), f64::INFINITY, "K1: it hears the whole arena");
     // The receive range of the release before is refused, with what to write instead.
