@@ -208,17 +208,10 @@ struct RawCouriers {
     #[serde(default)]
     count: u32,
     speed_mps: Option<f64>,
-    battery_ticks: Option<RawBattery>,
+    /// Ticks of operation, or `"unlimited"` (checked in [`Validator::validate`]).
+    battery_ticks: Option<toml::Value>,
     return_ticks: Option<u64>,
     controller: Option<String>,
-}
-
-/// A battery's size: ticks of operation, or `"unlimited"`.
-#[derive(Debug, Deserialize)]
-#[serde(untagged)]
-enum RawBattery {
-    Ticks(u64),
-    Word(String),
 }
 
 #[derive(Debug, Deserialize)]
@@ -1068,19 +1061,19 @@ impl Validator<'_> {
             self.positive("couriers.speed_mps", raw.couriers.speed_mps.unwrap_or(defaults::COURIER_SPEED_MPS))?;
         let battery_ticks = match &raw.couriers.battery_ticks {
             None => workers.battery_ticks(),
-            Some(RawBattery::Ticks(t)) if *t >= 1 => *t as f64,
-            Some(RawBattery::Word(w)) if w == "unlimited" => f64::INFINITY,
+            Some(toml::Value::Integer(t)) if *t >= 1 => *t as f64,
+            Some(toml::Value::String(w)) if w == "unlimited" => f64::INFINITY,
             Some(other) => {
-                let got = match other {
-                    RawBattery::Ticks(t) => t.to_string(),
-                    RawBattery::Word(w) => format!("\"{w}\""),
-                };
-                return Err(
-                    self.err("couriers.battery_ticks", format!("a number of ticks ≥ 1 or \"unlimited\", got {got}"))
-                );
+                return Err(self.err(
+                    "couriers.battery_ticks",
+                    format!("a whole number of ticks ≥ 1, or \"unlimited\"; got {other}"),
+                ));
             }
         };
         let return_ticks = match raw.couriers.return_ticks {
+            Some(0) => {
+                return Err(self.err("couriers.return_ticks", "at least 1: a courier with none left cannot move"));
+            }
             Some(t) => t as f64,
             None => (workers.return_ticks as f64 * workers.speed_mps / courier_speed).ceil(),
         };

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::rng::Rng;
 use crate::scenario::{Method, Scenario};
 use crate::table::Table;
-use crate::world::{Action, Inbox, Sensors, Status, Trip, TripKind};
+use crate::world::{Abandon, Action, Inbox, Sensors, Status, Trip, TripKind};
 
 use super::nav::{Drive, Navigator, distance};
 use super::walk::RandomWalk;
@@ -129,6 +129,10 @@ impl Courier {
         let mut flood = super::flood_due(s.tick, self.p.id, self.p.flood_period_ticks);
         // Ours: only the way to a charger left: go and recharge, whatever it was doing.
         if !matches!(self.mode, Mode::Returning { .. } | Mode::Charging) && s.energy_ticks <= self.p.return_ticks {
+            if matches!(self.mode, Mode::ToStation { .. }) {
+                // A trip given up for the battery, not lost on the way (as a worker's, PAPER W3).
+                action.abandon = Some(Abandon::Redirected);
+            }
             let (charger, radius) = self
                 .p
                 .chargers

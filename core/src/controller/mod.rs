@@ -39,7 +39,7 @@ pub struct Heard {
     /// Whether a station was among the senders.
     pub from_station: bool,
     /// Whether some sender's table lacks a row of ours or holds an older one (worked out only
-    /// when [`Listen::differences`] asks for it).
+    /// when [`Listen::differences`] asks for it, and once per table heard and state of ours).
     pub stale: bool,
 }
 
@@ -56,8 +56,10 @@ pub struct Listen {
 /// The last table each neighbour sent us, as a digest (its length and a 64-bit hash of its
 /// bytes, [`crate::radio::digest`], which the world takes once for all receivers). Merging a
 /// table a second time changes nothing (PAPER M3: its missing rows were appended the first
-/// time, rows are never removed, and no row of it is newer than ours any more), so a payload with the same digest from the same sender is skipped without decoding
-/// it. Only payloads that decoded are remembered. (Two different tables from one sender with
+/// time, rows are never removed, and no row of it is newer than ours any more), so a payload
+/// with the same digest from the same sender is skipped without decoding it (a station that
+/// must tell what a sender lacks decodes it again when its own table changed since). Only
+/// payloads that decoded are remembered. (Two different tables from one sender with
 /// the same digest would make us skip the second: a 2^-64 event, and harmless to a hostile
 /// sender, who can send garbage anyway.)
 ///
@@ -116,11 +118,14 @@ struct LastTable {
     claim: Option<SpotClaim>,
     #[serde(skip)]
     merged: Option<Merged>,
-    /// Whether that table lacked something of ours ([`Heard::stale`]) when our table was at
-    /// this edit count: the same answer while neither changes. Not what was heard (a record
-    /// read back works it out again), so neither compared nor serialized.
+    /// Our table's edit count when we last worked out whether that table lacked something of
+    /// ours ([`Heard::stale`]). The same table again while ours has not changed is not stale
+    /// again: our answer then said all we know, and a sender that cannot take it (a full
+    /// table, an answer lost or too large to deliver) would otherwise be answered every time
+    /// it floods, forever. Not what was heard (a record read back works it out again), so
+    /// neither compared nor serialized.
     #[serde(skip)]
-    lacked: Option<(u64, bool)>,
+    judged: Option<u64>,
 }
 
 /// See [`LastTable`]: the sender's history ([`crate::table::History::id`]) and message number
@@ -259,15 +264,13 @@ pub fn merge_inbox_with(
         let (len, digest) = (m.bytes.len(), m.digest);
         let before = last.last_of(m.from);
         // A table heard before is passed over, unless we must tell whether it lacks something
-        // of ours and our table changed since we last knew.
-        if let Some(t) = before.filter(|t| (t.len, t.digest) == (len, digest)) {
-            let lacked = t.lacked.filter(|&(edits, _)| edits == table.edits()).map(|(_, l)| l);
-            if !listen.differences || lacked.is_some() {
-                heard.from_station |= m.from.role == Role::Station;
-                heard.stale |= lacked.unwrap_or(false);
-                last.claims.push((m.from, t.claim));
-                continue;
-            }
+        // of ours and our table changed since we last judged it (see `LastTable::judged`).
+        if let Some(t) = before.filter(|t| (t.len, t.digest) == (len, digest))
+            && (!listen.differences || t.judged == Some(table.edits()))
+        {
+            heard.from_station |= m.from.role == Role::Station;
+            last.claims.push((m.from, t.claim));
+            continue;
         }
         // In process the receivers of a message share its decoding and its sender's history;
         // an agent process decodes into its own buffer and merges every row.
@@ -299,19 +302,20 @@ pub fn merge_inbox_with(
             };
             // After the merge every row received is in our table as new as it: what the
             // sender lacks is what it did not send.
-            let lacked = listen.differences.then(|| (table.edits(), table.lacks(rows, &mut last.covered)));
+            let lacked = listen.differences && table.lacks(rows, &mut last.covered);
             (outcome, spot, lacked)
         });
         own.clear();
         last.rows = own;
         match out {
             Some((out, claim, lacked)) => {
-                last.remember(m.from, LastTable { len, digest, claim, merged, lacked });
+                let judged = listen.differences.then(|| table.edits());
+                last.remember(m.from, LastTable { len, digest, claim, merged, judged });
                 last.claims.push((m.from, claim));
                 heard.added += out.added;
                 heard.replaced += out.replaced;
                 heard.from_station |= m.from.role == Role::Station;
-                heard.stale |= lacked.is_some_and(|(_, l)| l);
+                heard.stale |= lacked;
             }
             None => *invalid = invalid.saturating_add(1),
         }

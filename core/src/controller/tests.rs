@@ -545,23 +545,28 @@ fn k1_a_station_answers_a_message_that_lacks_what_it_knows_c2_so_a_visiting_cour
         if let Some(bytes) = reply {
             assert_eq!(crate::table::decode(&bytes).expect("decodes").len(), 2, "the whole table");
         }
-        // The courier again with the same table (a repeat, passed over by the merge): the
-        // answer is the same.
-        assert_eq!(st.step(&sensors(3, [1.5, 1.5]), short.source(0).inbox()).message.is_some(), answers);
+        // The courier again with the same table, and the station's unchanged: not answered
+        // again (the answer said all the station knows; a sender that cannot take it, a full
+        // table or an answer lost, would be answered at every flood, forever).
+        for t in 3..6 {
+            assert!(st.step(&sensors(t, [1.5, 1.5]), short.source(0).inbox()).message.is_none(), "{sends:?} {t}");
+        }
         // A table with an older state of a row is not similar either.
         let old = delivery_of(&[(courier, &table_of(&[Row { time: 1, ..a }, b]))]);
-        assert_eq!(st.step(&sensors(4, [1.5, 1.5]), old.source(0).inbox()).message.is_some(), answers, "older");
+        assert_eq!(st.step(&sensors(6, [1.5, 1.5]), old.source(0).inbox()).message.is_some(), answers, "older");
         // The worker's table, complete: similar; silent. Then the station learns a third row
         // from someone else, and the worker's same table, a repeat, now lacks it.
         let full = delivery_of(&[(worker, &table_of(&[a, b]))]);
-        assert!(st.step(&sensors(5, [1.5, 1.5]), full.source(0).inbox()).message.is_none(), "{sends:?}: similar");
+        assert!(st.step(&sensors(7, [1.5, 1.5]), full.source(0).inbox()).message.is_none(), "{sends:?}: similar");
         let news = delivery_of(&[(courier, &table_of(&[a, b, c]))]);
-        assert!(st.step(&sensors(6, [1.5, 1.5]), news.source(0).inbox()).message.is_some(), "a new row");
+        assert!(st.step(&sensors(8, [1.5, 1.5]), news.source(0).inbox()).message.is_some(), "a new row");
         assert_eq!(
-            st.step(&sensors(7, [1.5, 1.5]), full.source(0).inbox()).message.is_some(),
+            st.step(&sensors(9, [1.5, 1.5]), full.source(0).inbox()).message.is_some(),
             answers,
             "{sends:?}: the repeat lacks what the station learned since"
         );
+        // Answered once more, then not again while the station's table stays as it is.
+        assert!(st.step(&sensors(10, [1.5, 1.5]), full.source(0).inbox()).message.is_none(), "{sends:?}");
     }
 }
 
@@ -1667,4 +1672,43 @@ fn e6_a_tick_spends_one_tick_of_foraging_energy_when_a_survey_starts_in_it_too()
     }
     assert!(surveys >= 1, "the walk entered the spot");
     assert_eq!(decided, Some(29), "{surveys} surveys started");
+}
+
+#[test]
+fn a_courier_with_little_battery_left_recharges_at_the_nearest_charger_ours() {
+    // Courier 1 by station 1 (ONE_SPOT's nest: the default one, radius 0.2 m at (0.2, 0.2)).
+    // Its battery is a worker's, 1250 ticks; it goes back with 167 left (the workers' 500 at
+    // their 0.1 m/s, covered at 0.3 m/s).
+    let (mut c, d) = courier_by_a_station();
+    let at = |tick: u64, pos: [f64; 2], energy: f64| Sensors { energy_ticks: energy, ..sensors(tick, pos) };
+    let a = c.step(&at(2, [2.0, 0.5], 500.0), d.source(0).inbox());
+    assert!(c.heading_to_station(), "a new row: to the station");
+    assert_eq!(a.trip, Some(Trip { kind: TripKind::Station, goal: [0.5, 0.5] }), "a trip to it");
+    let a = c.step(&at(3, [1.9, 0.5], 168.0), Inbox::EMPTY);
+    assert!(c.heading_to_station() && a.status == Status::Relaying, "168 left: on its way still");
+    // 167 left: the trip to the station is given up for the battery, and it goes home.
+    let a = c.step(&at(4, [1.8, 0.5], 167.0), Inbox::EMPTY);
+    assert!(!c.heading_to_station());
+    assert_eq!((a.status, a.abandon), (Status::Returning, Some(crate::world::Abandon::Redirected)));
+    assert_eq!(a.trip, Some(Trip { kind: TripKind::Charger, goal: [0.2, 0.2] }));
+    // Not yet inside: 0.5 m and 0.2 m from the centre of a charger of radius 0.2 m (a
+    // centimetre inside its edge counts).
+    for (t, pos) in [(5, [0.7, 0.2]), (6, [0.4, 0.2])] {
+        assert_eq!(c.step(&at(t, pos, 160.0), Inbox::EMPTY).status, Status::Returning, "{pos:?}");
+    }
+    // At the charger: it charges, standing, until the battery is full.
+    let a = c.step(&at(7, [0.385, 0.2], 150.0), Inbox::EMPTY);
+    assert_eq!((a.status, a.wheels_rad_s, a.trip), (Status::Charging, [0.0, 0.0], None));
+    let a = c.step(&at(8, [0.25, 0.2], 1249.0), Inbox::EMPTY);
+    assert_eq!(a.status, Status::Charging);
+    let a = c.step(&at(9, [0.25, 0.2], 1250.0), Inbox::EMPTY);
+    assert_eq!(a.status, Status::Relaying, "full: roaming again");
+    let a = c.step(&at(10, [0.25, 0.2], 1249.0), Inbox::EMPTY);
+    assert_ne!(a.wheels_rad_s, [0.0, 0.0]);
+    // With an unlimited battery it never goes home.
+    let sc = scenario(&format!(
+        "{ONE_SPOT}\n[couriers]\ncount = 1\nbattery_ticks = \"unlimited\"\n[[stations]]\ncenter_m = [0.5, 0.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n"
+    ));
+    let mut c = Courier::new(CourierParams::new(&sc, Method::DECENTRALIZED, 1), Rng::stream(1, 2, 3));
+    assert_eq!(c.step(&at(1, [2.0, 0.5], f64::INFINITY), Inbox::EMPTY).status, Status::Relaying);
 }

@@ -120,6 +120,31 @@ fn the_values_of_ours_have_their_defaults_and_are_checked() {
     let e = err(&replaced("range_m = 1.0", "range_m = 1.0\nreceive_range_m = 1.0"));
     assert_eq!(e.field, "stations[0].receive_range_m", "{e}");
     assert!(e.reason.contains("omniscient = true") && e.reason.contains("X4"), "{e}");
+    // Couriers' battery (ours): by default a worker's, and back with the same way home left.
+    assert_eq!(sc.couriers.battery_ticks, sc.workers.battery_ticks());
+    assert_eq!(sc.couriers.return_ticks, (500.0_f64 * 0.1 / 0.3).ceil());
+    let courier = |extra: &str| replaced("count = 3", &format!("count = 3\n{extra}"));
+    let sc2 = Scenario::from_toml(&courier("battery_ticks = \"unlimited\""), "u.toml").expect("valid");
+    assert_eq!(sc2.couriers.battery_ticks, f64::INFINITY);
+    let sc3 = Scenario::from_toml(&courier("battery_ticks = 400\nreturn_ticks = 50"), "b.toml").expect("valid");
+    assert_eq!((sc3.couriers.battery_ticks, sc3.couriers.return_ticks), (400.0, 50.0));
+    for bad in [
+        "battery_ticks = 0",
+        "battery_ticks = -5",
+        "battery_ticks = 2.5",
+        "battery_ticks = \"lots\"",
+        "battery_ticks = 100\nreturn_ticks = 100",
+        "return_ticks = 0",
+    ] {
+        let e = err(&courier(bad));
+        assert!(e.field.starts_with("couriers."), "{bad}: {e}");
+        assert!(!e.reason.contains("untagged"), "a reason a user can read: {e}");
+    }
+    assert!(err(&courier("battery_ticks = 2.5")).reason.contains("\"unlimited\""));
+    // A battery of no ticks is refused for what it is, not for the return part it leaves.
+    for bad in ["battery_ticks = 0", "battery_ticks = -5"] {
+        assert_eq!(err(&courier(bad)).field, "couriers.battery_ticks", "{bad}");
+    }
     for (from, to, field) in [
         ("count = 10", "count = 10\nrecharge_per_tick = 0.0", "workers.recharge_per_tick"),
         ("count = 10", "count = 10\nsurvey_max_ticks = 0", "workers.survey_max_ticks"),
