@@ -48,7 +48,7 @@ fn level(c: &Counts) -> Diff {
     Diff::from(c.share())
 }
 
-/// "95.23 % (95 % CI 93.1 to 96.8, n = 100; per-run mean 95.57 %)".
+/// "95.23 (95 % CI 93.10 to 96.80, n = 100) % (per-run mean 95.57 %)".
 fn show_share(m: &Measures) -> String {
     format!("{} % (per-run mean {:.2} %)", level(&m.absorbed).show_level(), m.absorption.est().mean)
 }
@@ -273,7 +273,7 @@ pub fn robustness_claims(m: &BTreeMap<(String, Method), Measures>, ticks: &[u64]
         ))
     };
     let show = |what: &str, (s, a): (Diff, Diff)| {
-        format!("{what} - none: survivors {} points; all unsuccessful {}", s.show(), a.show())
+        format!("{what} - none: survivors {} points; all unsuccessful {} points", s.show(), a.show())
     };
     let mut out = Vec::new();
     for meth in [Method::STATIC, Method::DYNAMIC] {
@@ -466,7 +466,11 @@ mod tests {
             numbers("Method 4 (omniscient station) has the highest")
                 .starts_with("pooled: static 76.0 %, dynamic 76.0 %, decentralized 87.0 %, centralized 99.7 %")
         );
-        assert!(numbers("Method 4 (centralized, omniscient station) absorbs").ends_with("lowest run 99.0 %"));
+        let four = numbers("Method 4 (centralized, omniscient station) absorbs");
+        assert!(four.ends_with("lowest run 99.0 %"), "{four}");
+        // 4,985 of 5,000 pooled; the runs' mean the same.
+        assert!(four.starts_with("method 4: 99.70 (95 % CI 98.44 to 99.94, n = 5) %"), "{four}");
+        assert!(four.contains("% (per-run mean 99.70 %)"), "{four}");
         let rules = rules();
         assert!(rules.contains("±0.5 robots or ±5 percentage points"), "{rules}");
     }

@@ -158,8 +158,9 @@ pub fn share_diff_points(a: &Counts, b: &Counts) -> Diff {
 pub fn welch(a: &[f64], b: &[f64]) -> Diff {
     let (ea, eb) = (Estimate::of(a), Estimate::of(b));
     let mean = ea.mean - eb.mean;
-    if ea.n < 2 || eb.n < 2 {
-        return Diff { mean, lo: f64::NAN, hi: f64::NAN, n: ea.n.min(eb.n) };
+    let n = ea.n.min(eb.n);
+    if n < 2 {
+        return Diff { mean, lo: f64::NAN, hi: f64::NAN, n };
     }
     let var = |v: &[f64], m: f64| v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
     let (qa, qb) = (var(a, ea.mean) / ea.n as f64, var(b, eb.mean) / eb.n as f64);
@@ -168,7 +169,7 @@ pub fn welch(a: &[f64], b: &[f64]) -> Diff {
     // Two samples without spread: nothing to estimate the variance from, no interval wider
     // than none (df is 0 / 0).
     let ci = if se == 0.0 { 0.0 } else { t95(df) * se };
-    Diff::sym(mean, ci, ea.n.min(eb.n))
+    Diff::sym(mean, ci, n)
 }
 
 /// "`d` > 0".
@@ -223,6 +224,11 @@ mod tests {
         assert_eq!(more(d(0.0, 0.0)), Verdict::DoesNotHold, "exactly equal is not more");
         assert_eq!(more(d(1.0, f64::NAN)), Verdict::NotShown, "no interval, no verdict");
         assert_eq!(more(Diff::sym(1.0, 0.1, 1)), Verdict::NotShown);
+        assert_eq!(more(Diff::sym(1.0, 0.1, 2)), Verdict::Holds, "two runs are enough for an interval");
+        // (Each with its other ends such that, taken for known, it would be decided.)
+        for (lo, hi, mean) in [(f64::NAN, -0.5, -1.0), (0.5, f64::NAN, 1.0), (0.5, 2.0, f64::NAN)] {
+            assert_eq!(more(Diff { mean, lo, hi, n: 10 }), Verdict::NotShown, "{lo} {hi} {mean}: no interval");
+        }
         // An interval need not be symmetric: what counts is where its ends lie.
         assert_eq!(more(Diff { mean: 0.5, lo: 0.1, hi: 0.6, n: 10 }), Verdict::Holds);
         assert_eq!(less(Diff { mean: 0.5, lo: 0.1, hi: 0.6, n: 10 }), Verdict::DoesNotHold);
@@ -278,10 +284,12 @@ mod tests {
         assert!((w.hi - w.mean - ci).abs() < 1e-12, "{w:?}");
         // Not min(n) - 1 = 2 degrees of freedom, as the table of old had it.
         assert!((w.hi - w.mean - t95(2.0) * 2f64.sqrt()).abs() > 0.5);
-        // One side of one run: a mean, no interval.
+        // One side of one run: a mean, no interval; of none, not even a mean.
         let w = welch(&[1.0], &[2.0, 6.0]);
         assert_eq!((w.mean, w.n), (-3.0, 1));
         assert!(w.lo.is_nan() && w.hi.is_nan());
+        let w = welch(&[], &[2.0, 6.0]);
+        assert!(w.mean.is_nan() && w.lo.is_nan() && w.n == 0);
         // No spread on either side: an interval of no width, not NaN.
         let w = welch(&[1.0, 1.0], &[2.0, 2.0]);
         assert_eq!((w.mean, w.lo, w.hi), (-1.0, -1.0, -1.0));
@@ -312,6 +320,13 @@ mod tests {
         let many: Vec<(u64, f64, f64)> = (0..100).map(|r| (r, 6.0, 6.0)).collect();
         let level = Diff::from(Counts::from_runs(&many).share());
         assert_eq!(about(level, 100.0, POINTS_TOL), Verdict::Holds, "{level:?}");
+    }
+
+    #[test]
+    fn a_quantity_shifted_or_negated_keeps_its_interval_around_it() {
+        let x = Diff { mean: 80.0, lo: 70.0, hi: 85.0, n: 10 };
+        assert_eq!(x.shifted(76.0), Diff { mean: 4.0, lo: -6.0, hi: 9.0, n: 10 });
+        assert_eq!(x.negated(), Diff { mean: -80.0, lo: -85.0, hi: -70.0, n: 10 });
     }
 
     #[test]

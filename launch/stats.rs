@@ -22,17 +22,14 @@
 use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
 /// The two-sided 95 % critical value of Student's t with `df` degrees of freedom (any real
-/// df > 0, as Welch's are; NaN otherwise).
+/// df > 0, as Welch's are; NaN otherwise: statrs refuses them).
 pub fn t95(df: f64) -> f64 {
-    if df.is_nan() || df <= 0.0 {
-        return f64::NAN;
-    }
     // statrs's inverse of the CDF loses digits past some 10^4 degrees of freedom (1e-4 at 10^6);
-    // there the Cornish–Fisher expansion of t about the normal quantile z is exact to 1e-12.
+    // there the first term of the Cornish–Fisher expansion of t about the normal quantile z is
+    // exact to 3e-8 (the next term is (5z^5 + 16z^3 + 3z) / 96df^2).
     if df > 1e4 {
         let z = Normal::new(0.0, 1.0).map_or(f64::NAN, |n| n.inverse_cdf(0.975));
-        let (z3, z5) = (z.powi(3), z.powi(5));
-        return z + (z3 + z) / (4.0 * df) + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * df * df);
+        return z + (z.powi(3) + z) / (4.0 * df);
     }
     StudentsT::new(0.0, 1.0, df).map_or(f64::NAN, |t| t.inverse_cdf(0.975))
 }
@@ -187,23 +184,39 @@ impl Counts {
         self.0.iter().map(|(&r, &(k, n))| (r, (k - p * n) / total)).collect()
     }
 
-    /// The pooled share with its interval: Wilson's, over the effective number of workers, at
-    /// Student's t of (runs - 1) degrees of freedom (see the module docs).
-    pub fn share(&self) -> Share {
+    /// The pooled share, the variance of it that its interval stands for (the larger of the
+    /// variance between runs and the binomial one: `p(1 - p)/N` times the design effect) and
+    /// the number of workers pooled.
+    fn spread(&self) -> (f64, f64, f64) {
         let (k, total) = self.totals();
         let m = self.runs();
-        let p = if total > 0.0 { k / total } else { f64::NAN };
-        if m < 2 {
-            return Share { p, lo: f64::NAN, hi: f64::NAN, runs: m };
-        }
+        // No runs: 0 / 0, no share.
+        let p = k / total;
         let scale = m as f64 / (m as f64 - 1.0);
         let between = scale * self.residuals(p, total).values().map(|e| e * e).sum::<f64>();
         let binomial = p * (1.0 - p) / total;
-        let deff = if binomial > 0.0 { (between / binomial).max(1.0) } else { 1.0 };
+        (p, between.max(binomial), total)
+    }
+
+    /// The pooled share with its interval: Wilson's, over the effective number of workers, at
+    /// Student's t of (runs - 1) degrees of freedom (see the module docs).
+    pub fn share(&self) -> Share {
+        let m = self.runs();
+        let (p, var, total) = self.spread();
+        if m < 2 {
+            return Share { p, lo: f64::NAN, hi: f64::NAN, runs: m };
+        }
+        let binomial = p * (1.0 - p) / total;
+        let deff = if binomial > 0.0 { var / binomial } else { 1.0 };
         let (lo, hi) = wilson(p, total / deff, t95(m as f64 - 1.0));
         Share { p, lo, hi, runs: m }
     }
 }
+
+/// Runs two shares must have in common to be paired: the correlation between runs that
+/// pairing uses is a sample correlation of the runs, exactly ±1 with two of them (every run's
+/// part sums to nought), and loose with few.
+pub const MIN_PAIRED_RUNS: usize = 10;
 
 /// `a - b` of two pooled shares with its interval: paired by run over the runs both have when
 /// there are two or more of them, else unpaired over all (see the module docs).
@@ -220,17 +233,18 @@ pub fn share_diff_independent(a: &Counts, b: &Counts) -> Share {
 fn share_diff_with(a: &Counts, b: &Counts, pair: bool) -> Share {
     let common = |x: &Counts, y: &Counts| x.only(|r| y.0.contains_key(&r));
     let (ca, cb) = (common(a, b), common(b, a));
-    let paired = pair && ca.runs() >= 2;
+    let paired = pair && ca.runs() >= MIN_PAIRED_RUNS;
     let (a, b) = if paired { (&ca, &cb) } else { (a, b) };
     let (sa, sb) = (a.share(), b.share());
+    // The correlation of the two estimates: their covariance between runs over the variances
+    // their intervals stand for (a covariance of runs that vary less than binomial draws would
+    // is not allowed to narrow intervals of binomial width by more than it is).
     let phi = if paired {
-        let ((ka, na), (kb, nb)) = (a.totals(), b.totals());
-        let (ea, eb) = (a.residuals(ka / na, na), b.residuals(kb / nb, nb));
-        let dot = |x: &std::collections::BTreeMap<u64, f64>, y: &std::collections::BTreeMap<u64, f64>| {
-            x.iter().map(|(r, v)| v * y.get(r).copied().unwrap_or(0.0)).sum::<f64>()
-        };
-        let (vab, va, vb) = (dot(&ea, &eb), dot(&ea, &ea), dot(&eb, &eb));
-        if va > 0.0 && vb > 0.0 { (vab / (va * vb).sqrt()).clamp(-1.0, 1.0) } else { 0.0 }
+        let ((pa, va, na), (pb, vb, nb)) = (a.spread(), b.spread());
+        let (ea, eb) = (a.residuals(pa, na), b.residuals(pb, nb));
+        let m = a.runs() as f64;
+        let cov = m / (m - 1.0) * ea.iter().map(|(r, v)| v * eb.get(r).copied().unwrap_or(0.0)).sum::<f64>();
+        if va > 0.0 && vb > 0.0 { (cov / (va * vb).sqrt()).clamp(-1.0, 1.0) } else { 0.0 }
     } else {
         0.0
     };
@@ -305,6 +319,7 @@ mod tests {
         }
         // Welch's degrees of freedom are not whole numbers.
         assert!(t95(9.0) > t95(9.5) && t95(9.5) > t95(10.0));
+        assert!((t95(f64::INFINITY) - 1.959_964).abs() < 1e-6, "the normal's at the limit");
     }
 
     #[test]
@@ -338,6 +353,11 @@ mod tests {
             let (pa, pb) = (ka / na, kb / nb);
             let (l, h) = newcombe(pa, wilson(pa, na, z), pb, wilson(pb, nb, z), 0.0);
             assert!((l - lo).abs() < 5e-5 && (h - hi).abs() < 5e-5, "{ka}/{na} - {kb}/{nb}: {l} {h}");
+        }
+        // No workers, or no quantile: no interval.
+        for (n, z) in [(0.0, z), (-3.0, z), (f64::NAN, z), (10.0, f64::NAN), (10.0, f64::INFINITY)] {
+            let (l, h) = wilson(0.5, n, z);
+            assert!(l.is_nan() && h.is_nan(), "n {n}, z {z}: {l} {h}");
         }
         // A correlation between the two estimates narrows the interval; none: as above.
         let (pa, pb) = (0.8, 0.6);
@@ -374,9 +394,11 @@ mod tests {
         let mut c = even.clone();
         c.insert(7, 0.0, 0.0);
         assert_eq!(c, even);
-        // One run: a share, no interval.
+        // One run: a share, no interval; two runs: an interval.
         let one = Counts::from_runs(&[(0, 3.0, 4.0)]).share();
         assert!(one.p == 0.75 && one.lo.is_nan() && one.hi.is_nan());
+        let two = Counts::from_runs(&[(0, 3.0, 4.0), (1, 2.0, 4.0)]).share();
+        assert!(two.p == 0.625 && two.lo > 0.0 && two.hi < 1.0 && two.runs == 2, "{two:?}");
         assert!(Counts::default().share().p.is_nan());
     }
 
@@ -403,11 +425,13 @@ mod tests {
 
     #[test]
     fn differences_of_shares_are_paired_by_run_when_they_can_be() {
-        // B moves with A run by run, two points below: pairing narrows the interval.
-        let a = Counts::from_runs(&[(0, 9.0, 10.0), (1, 5.0, 10.0), (2, 8.0, 10.0), (3, 4.0, 10.0)]);
-        let b = Counts::from_runs(&[(0, 8.0, 10.0), (1, 4.0, 10.0), (2, 7.0, 10.0), (3, 3.0, 10.0)]);
+        // Ten runs; B moves with A run by run, one worker of ten below: pairing narrows the
+        // interval.
+        let ks = [9.0, 5.0, 8.0, 4.0, 7.0, 6.0, 9.0, 3.0, 8.0, 5.0];
+        let a = Counts::from_runs(&ks.iter().enumerate().map(|(r, &k)| (r as u64, k, 10.0)).collect::<Vec<_>>());
+        let b = Counts::from_runs(&ks.iter().enumerate().map(|(r, &k)| (r as u64, k - 1.0, 10.0)).collect::<Vec<_>>());
         let paired = share_diff(&a, &b);
-        assert!((paired.p - 0.1).abs() < 1e-12 && paired.runs == 4);
+        assert!((paired.p - 0.1).abs() < 1e-12 && paired.runs == 10);
         // The same runs under other names: nothing to pair, independent.
         let b_elsewhere = Counts(b.0.iter().map(|(r, c)| (r + 100, *c)).collect());
         let unpaired = share_diff(&a, &b_elsewhere);
@@ -416,12 +440,81 @@ mod tests {
         // Unpaired is Newcombe's interval of the two shares.
         let (sa, sb) = (a.share(), b.share());
         assert_eq!((unpaired.lo, unpaired.hi), newcombe(sa.p, (sa.lo, sa.hi), sb.p, (sb.lo, sb.hi), 0.0));
+        // Paired, by hand: the residuals move together; their covariance over the variances.
+        let (pa, va, na) = a.spread();
+        let (pb, vb, nb) = b.spread();
+        let (ea, eb) = (a.residuals(pa, na), b.residuals(pb, nb));
+        let cov = 10.0 / 9.0 * ea.values().zip(eb.values()).map(|(x, y)| x * y).sum::<f64>();
+        let phi = cov / (va * vb).sqrt();
+        assert!(phi > 0.5 && phi <= 1.0, "{phi}");
+        assert_eq!((paired.lo, paired.hi), newcombe(sa.p, (sa.lo, sa.hi), sb.p, (sb.lo, sb.hi), phi));
         // Only the common runs are paired.
         let mut longer = a.clone();
-        longer.insert(9, 0.0, 10.0);
+        longer.insert(19, 0.0, 10.0);
         assert_eq!(share_diff(&longer, &b), paired);
         // Runs of other arenas are not paired, whatever their indices.
         assert_eq!(share_diff_independent(&a, &b), unpaired);
+        // A share at the ceiling has no spread to correlate: paired, but as if independent,
+        // whichever side it is on.
+        let full = Counts::from_runs(&(0..10).map(|r| (r, 10.0, 10.0)).collect::<Vec<_>>());
+        let sf = full.share();
+        assert_eq!(
+            (share_diff(&full, &a).lo, share_diff(&full, &a).hi),
+            newcombe(sf.p, (sf.lo, sf.hi), sa.p, (sa.lo, sa.hi), 0.0)
+        );
+        assert_eq!(
+            (share_diff(&a, &full).lo, share_diff(&a, &full).hi),
+            newcombe(sa.p, (sa.lo, sa.hi), sf.p, (sf.lo, sf.hi), 0.0)
+        );
+        // One side without an interval (one run): the difference has none either.
+        let one = Counts::from_runs(&[(0, 5.0, 10.0)]);
+        for d in [share_diff(&one, &a), share_diff(&a, &one)] {
+            assert!(d.lo.is_nan() && d.hi.is_nan(), "{d:?}");
+        }
+        assert!(Counts::default().share().p.is_nan(), "no runs, no share");
+        // Fewer than ten common runs: not paired (two runs' correlation is ±1 by construction).
+        let (a2, b2) = (a.only(|r| r < 2), b.only(|r| r < 2));
+        let (s2a, s2b) = (a2.share(), b2.share());
+        assert_eq!(
+            (share_diff(&a2, &b2).lo, share_diff(&a2, &b2).hi),
+            newcombe(s2a.p, (s2a.lo, s2a.hi), s2b.p, (s2b.lo, s2b.hi), 0.0)
+        );
+    }
+
+    #[test]
+    fn the_correlation_of_two_shares_is_their_covariance_between_runs_over_their_variances() {
+        // Ten runs of ten workers each; B goes with A only loosely.
+        let ka = [9.0, 5.0, 8.0, 4.0, 7.0, 6.0, 9.0, 3.0, 8.0, 5.0];
+        let kb = [9.0, 3.0, 8.0, 4.0, 3.0, 8.0, 9.0, 4.0, 7.0, 5.0];
+        let runs = |ks: &[f64]| {
+            Counts::from_runs(&ks.iter().enumerate().map(|(r, &k)| (r as u64, k, 10.0)).collect::<Vec<_>>())
+        };
+        let (a, b) = (runs(&ka), runs(&kb));
+        // By hand: p = 64/100 and 60/100; residuals (k - 10p)/100; between-run variances
+        // 10/9 x the sums of their squares, both above the binomial ones; the covariance alike.
+        let (pa, pb) = (0.64, 0.60);
+        let ea: Vec<f64> = ka.iter().map(|k| (k - 10.0 * pa) / 100.0).collect();
+        let eb: Vec<f64> = kb.iter().map(|k| (k - 10.0 * pb) / 100.0).collect();
+        let sum = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(u, v)| u * v).sum::<f64>();
+        let (va, vb, cov) = (10.0 / 9.0 * sum(&ea, &ea), 10.0 / 9.0 * sum(&eb, &eb), 10.0 / 9.0 * sum(&ea, &eb));
+        assert!(va > pa * (1.0 - pa) / 100.0 && vb > pb * (1.0 - pb) / 100.0, "between-run spreads rule");
+        let phi = cov / (va * vb).sqrt();
+        assert!(phi > 0.2 && phi < 0.9, "loosely: {phi}");
+        let (sa, sb) = (a.share(), b.share());
+        let d = share_diff(&a, &b);
+        let (lo, hi) = newcombe(sa.p, (sa.lo, sa.hi), sb.p, (sb.lo, sb.hi), phi);
+        assert!((d.lo - lo).abs() < 1e-12 && (d.hi - hi).abs() < 1e-12, "{d:?} {lo} {hi}");
+        // Against each other in reverse order, the same correlation.
+        let r = share_diff(&b, &a);
+        let (lo, hi) = newcombe(sb.p, (sb.lo, sb.hi), sa.p, (sa.lo, sa.hi), phi);
+        assert!((r.lo - lo).abs() < 1e-12 && (r.hi - hi).abs() < 1e-12);
+        // Runs that go against each other widen it: a negative correlation, kept.
+        let kc: Vec<f64> = ka.iter().map(|k| 12.0 - k).collect();
+        let c = runs(&kc);
+        let sc = c.share();
+        let w = share_diff(&a, &c);
+        let plain = newcombe(sa.p, (sa.lo, sa.hi), sc.p, (sc.lo, sc.hi), 0.0);
+        assert!(w.lo < plain.0 && w.hi > plain.1, "{w:?} {plain:?}");
     }
 
     #[test]
