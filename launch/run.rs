@@ -296,7 +296,10 @@ fn print_human(r: &RunResult) {
         "  before tick {}: {} successful, {} green spots found, {} deployed in green",
         r.threshold_tick, b.successful, b.green_spots_found, b.deployed_in_green
     );
-    println!("  after: {} of {} unsuccessful absorbed ({pct})", a.absorbed, a.unsuccessful);
+    println!(
+        "  after: {} of {} unsuccessful absorbed ({pct}); {} found a spot between decisions instead",
+        a.absorbed, a.unsuccessful, a.found_between_decisions
+    );
     let spots: Vec<String> = r.spots.iter().map(|s| format!("{}/{}", s.deployed_at_end, s.capacity)).collect();
     println!(
         "  spots at end: [{}], {} saturation events, {} collisions, {} radio deliveries",

@@ -1116,7 +1116,10 @@ impl World {
                 b.energy_ticks = (b.energy_ticks + sc.workers.recharge_per_tick).min(a.battery_ticks);
             } else if b.energy_ticks > 0.0 {
                 b.energy_ticks = (b.energy_ticks - 1.0).max(0.0);
-                self.counters.energy_spent_ticks += 1.0;
+                // The result's energy is the workers' (PAPER W8); couriers draw on their own.
+                if a.agent.role == Role::Worker {
+                    self.counters.energy_spent_ticks += 1.0;
+                }
             }
         }
     }

@@ -852,6 +852,37 @@ fn a_failed_robot_draws_no_energy_and_an_empty_battery_no_more() {
 }
 
 #[test]
+fn a_couriers_battery_drains_and_recharges_but_the_result_counts_the_workers_energy() {
+    // One worker (index 0) and one courier (index 1) of a 10-tick battery (ours); the nest is
+    // the default one, radius 0.2 m at (0.2, 0.2).
+    let sc = scenario(
+        "foraging_threshold_ticks = 3\nwork_ticks = 2\nreturn_ticks = 2\n[couriers]\ncount = 1\nbattery_ticks = 10\nreturn_ticks = 2\n[[stations]]\ncenter_m = [1.5, 1.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]",
+    );
+    let mut w = World::new(sc.clone(), Method::DECENTRALIZED);
+    assert_eq!(w.bodies()[1].energy_ticks, 10.0);
+    drive(&mut w, [1.0, 1.0], 4);
+    assert_eq!((w.bodies()[0].energy_ticks, w.bodies()[1].energy_ticks), (3.0, 6.0));
+    assert_eq!(w.counters().energy_spent_ticks, 4.0, "the workers' draw only");
+    // At the charger, charging: the courier's battery fills at the workers' rate, to full.
+    place(&mut w, 1, 0.2, 0.2, 0.0);
+    let mut d = Delivery::default();
+    let charge = [Action::default(), Action { status: Status::Charging, ..Action::default() }, Action::default()];
+    w.step(&charge, &mut d);
+    assert_eq!(w.bodies()[1].energy_ticks, 6.0 + sc.workers.recharge_per_tick);
+    for _ in 0..10 {
+        w.step(&charge, &mut d);
+    }
+    assert_eq!(w.bodies()[1].energy_ticks, 10.0);
+    // Unlimited: never drawn.
+    let sc = scenario(
+        "[couriers]\ncount = 1\nbattery_ticks = \"unlimited\"\n[[stations]]\ncenter_m = [1.5, 1.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]",
+    );
+    let mut w = World::new(sc, Method::DECENTRALIZED);
+    drive(&mut w, [1.0, 1.0], 4);
+    assert_eq!(w.bodies()[1].energy_ticks, f64::INFINITY);
+}
+
+#[test]
 fn a_station_over_an_obstacle_neither_moves_nor_collides() {
     let text = "[framework]\nseed = 3\n[arena]\nwidth_m = 3.0\nheight_m = 3.0\n[[obstacles]]\ncenter_m = [1.5, 1.5]\nsize_m = [0.4, 0.4]\n[workers]\ncount = 1\n[[stations]]\ncenter_m = [1.5, 1.5]\nrange_m = 1.0\nmethods = [\"decentralized\"]\n";
     let sc = Arc::new(Scenario::from_toml(text, "st.toml").expect("valid"));
