@@ -454,12 +454,8 @@ fn after_threshold_table<'a>(
             "runs that found every spot",
         ],
         configs.map(|(c, n, m)| {
-            vec![
-                label(c),
-                n.to_string(),
-                format!("{} (n = {})", est(&m.absorption), m.absorption.len()),
-                pooled(&m.absorbed),
-                paper_absorption(c.method).map_or("—".into(), |p| p.to_string()),
+            let mut row = absorption_cells(c, n, &m);
+            row.extend([
                 est(&m.found_between),
                 est(&m.eventually_working),
                 est(&m.successful),
@@ -468,9 +464,22 @@ fn after_threshold_table<'a>(
                 est(&m.fill),
                 est(&m.trips_reached),
                 all_found(&m),
-            ]
+            ]);
+            row
         }),
     );
+}
+
+/// A configuration's first cells in the tables of absorption: the method, its runs, its
+/// absorption per run and pooled, and the paper's.
+fn absorption_cells(c: &crate::sweep::Config, runs: usize, m: &Measures) -> Vec<String> {
+    vec![
+        label(c),
+        runs.to_string(),
+        format!("{} (n = {})", m.absorption.est().show(), m.absorption.len()),
+        pooled(&m.absorbed),
+        paper_absorption(c.method).map_or("—".into(), |p| p.to_string()),
+    ]
 }
 
 /// Which measure of a configuration a table or figure shows.
@@ -665,15 +674,7 @@ fn summary(sweep: &Sweep, runs: &[RunRecord], kind: Kind) -> String {
                 md_table(
                     &mut s,
                     &["method", "runs", "absorption %, per run", "pooled (95 % CI), absorbed of unsuccessful", "paper"],
-                    ten.iter().map(|(c, n, m)| {
-                        vec![
-                            label(c),
-                            n.to_string(),
-                            format!("{} (n = {})", est(&m.absorption), m.absorption.len()),
-                            pooled(&m.absorbed),
-                            paper_absorption(c.method).map_or("—".into(), |p| p.to_string()),
-                        ]
-                    }),
+                    ten.iter().map(|(c, n, m)| absorption_cells(c, *n, m)),
                 );
             }
             let _ = writeln!(s, "\n## The paper's claims, judged from these numbers\n");
