@@ -65,10 +65,6 @@ pub struct ExperimentArgs {
     pub hosts: Option<PathBuf>,
 }
 
-/// Runs per configuration unless `--runs` says otherwise: enough to decide what ten cannot
-/// (PAPER X5); runs are cheap.
-pub const DEFAULT_RUNS: u32 = 100;
-
 /// One run to do.
 #[derive(Debug, Clone)]
 struct Job {
@@ -151,13 +147,13 @@ pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
     });
     std::fs::create_dir_all(&out).with_context(|| format!("create {}", out.display())).map_err(Failure::Runtime)?;
     let sweep = if kind == crate::report::Kind::Paper {
-        sweep::paper(&out, args.runs.unwrap_or(DEFAULT_RUNS).max(1), args.seed.unwrap_or(1), args.ticks)?
+        sweep::paper(&out, args.runs.unwrap_or(sweep::DEFAULT_RUNS).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Robustness {
-        sweep::robustness(&out, args.runs.unwrap_or(DEFAULT_RUNS).max(1), args.seed.unwrap_or(1), args.ticks)?
+        sweep::robustness(&out, args.runs.unwrap_or(sweep::DEFAULT_RUNS).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Ablation {
-        sweep::ablation(&out, args.runs.unwrap_or(DEFAULT_RUNS).max(1), args.seed.unwrap_or(1), args.ticks)?
+        sweep::ablation(&out, args.runs.unwrap_or(sweep::DEFAULT_RUNS).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Sensitivity {
-        sweep::sensitivity(&out, args.runs.unwrap_or(DEFAULT_RUNS).max(1), args.seed.unwrap_or(1), args.ticks)?
+        sweep::sensitivity(&out, args.runs.unwrap_or(sweep::DEFAULT_RUNS).max(1), args.seed.unwrap_or(1), args.ticks)?
     } else if kind == crate::report::Kind::Scale {
         let sizes = args.sizes.clone().unwrap_or_else(|| sweep::SCALE_SIZES.to_vec());
         sweep::scale(&out, &sizes, args.runs.unwrap_or(5).max(1), args.seed.unwrap_or(1), args.ticks)?

@@ -502,8 +502,12 @@ struct RawSweep {
     kills: Vec<String>,
 }
 
+/// Runs per configuration unless `--runs` or a sweep file says otherwise: enough to decide
+/// what ten cannot (PAPER X5); runs are cheap.
+pub const DEFAULT_RUNS: u32 = 100;
+
 fn default_runs() -> u32 {
-    10
+    DEFAULT_RUNS
 }
 
 #[derive(Debug, Deserialize)]
